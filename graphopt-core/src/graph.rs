@@ -1,0 +1,384 @@
+//! The graph: typed vertex stores and one typed collection per edge type ("edge families").
+//!
+//! Vertices of type `V` live in one `Vec<V>`; edges of type `Ed` live in one `Vec<Ed>`.
+//! The optimizer reaches each edge family through a single dynamic call per pass, and
+//! the loop inside it is monomorphized for `Ed`.
+
+use std::any::{Any, TypeId};
+use std::collections::HashMap;
+
+use crate::edge::Edge;
+use crate::error::GraphError;
+use crate::family::{EdgeFamily, Family};
+use crate::vertex::{AnyVertexId, Vertex, VertexId, VertexSet};
+
+/// Type-erased store of all vertices of one type.
+pub(crate) trait AnyStore: Send + Sync {
+    fn as_any(&self) -> &dyn Any;
+    fn as_any_mut(&mut self) -> &mut dyn Any;
+    fn dim(&self) -> usize;
+    fn oplus(&mut self, local: usize, delta: &[f64]);
+    fn clone_box(&self) -> Box<dyn AnyStore>;
+    fn copy_from(&mut self, other: &dyn AnyStore);
+    fn type_name(&self) -> &'static str;
+}
+
+impl<V: Vertex> AnyStore for Vec<V> {
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+    fn dim(&self) -> usize {
+        V::DIM
+    }
+    fn oplus(&mut self, local: usize, delta: &[f64]) {
+        self[local].oplus(delta)
+    }
+    fn clone_box(&self) -> Box<dyn AnyStore> {
+        Box::new(self.clone())
+    }
+    fn copy_from(&mut self, other: &dyn AnyStore) {
+        let other = other
+            .as_any()
+            .downcast_ref::<Vec<V>>()
+            .expect("snapshot store of the same type");
+        self.clone_from(other);
+    }
+    fn type_name(&self) -> &'static str {
+        std::any::type_name::<V>()
+    }
+}
+
+/// All vertex stores of a graph, indexed by vertex type.
+#[derive(Default)]
+pub struct VertexStores {
+    stores: Vec<Box<dyn AnyStore>>,
+    index: HashMap<TypeId, usize>,
+}
+
+impl VertexStores {
+    /// The estimates of every vertex of type `V`, indexed by the handles' local index.
+    pub fn get<V: Vertex>(&self) -> &[V] {
+        match self.index.get(&TypeId::of::<V>()) {
+            Some(&s) => self.stores[s]
+                .as_any()
+                .downcast_ref::<Vec<V>>()
+                .expect("store registered under its own TypeId"),
+            None => &[],
+        }
+    }
+
+    fn get_mut_or_insert<V: Vertex>(&mut self) -> (usize, &mut Vec<V>) {
+        let next = self.stores.len();
+        let s = *self.index.entry(TypeId::of::<V>()).or_insert(next);
+        if s == next {
+            self.stores.push(Box::new(Vec::<V>::new()));
+        }
+        let store = self.stores[s]
+            .as_any_mut()
+            .downcast_mut::<Vec<V>>()
+            .expect("store registered under its own TypeId");
+        (s, store)
+    }
+}
+
+/// Where one vertex lives and how the optimizer treats it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct VertexEntry {
+    pub store: u32,
+    pub local: u32,
+    pub fixed: bool,
+    pub marginalized: bool,
+}
+
+/// A saved copy of every estimate, to undo a rejected step.
+pub struct Snapshot {
+    stores: Vec<Box<dyn AnyStore>>,
+}
+
+/// A least-squares problem on a graph: vertices (state variables) and edges (error terms).
+///
+/// ```
+/// use graphopt_core::{Edge, Graph, Vertex, VertexId};
+/// use nalgebra::{SMatrix, SVector};
+/// #[derive(Clone, Debug)]
+/// struct Scalar(f64);
+/// impl Vertex for Scalar {
+///     const DIM: usize = 1;
+///     fn oplus(&mut self, d: &[f64]) { self.0 += d[0]; }
+/// }
+/// #[derive(Clone, Debug)]
+/// struct Difference { ids: (VertexId<Scalar>, VertexId<Scalar>), z: f64, info: SMatrix<f64, 1, 1> }
+/// impl Edge<1, 2> for Difference {
+///     type Vertices = (Scalar, Scalar);
+///     fn vertices(&self) -> (VertexId<Scalar>, VertexId<Scalar>) { self.ids }
+///     fn information(&self) -> &SMatrix<f64, 1, 1> { &self.info }
+///     fn error(&self, (a, b): (&Scalar, &Scalar)) -> SVector<f64, 1> {
+///         SVector::<f64, 1>::new(b.0 - a.0 - self.z)
+///     }
+/// }
+/// let mut g = Graph::new();
+/// let a = g.add_vertex(Scalar(0.0));
+/// let b = g.add_vertex(Scalar(0.0));
+/// g.set_fixed(a, true);
+/// g.add_edge(Difference { ids: (a, b), z: 1.0, info: SMatrix::<f64, 1, 1>::new(2.0) }).unwrap();
+/// assert_eq!(g.chi2(), 2.0);
+/// ```
+#[derive(Default)]
+pub struct Graph {
+    pub(crate) stores: VertexStores,
+    pub(crate) vertices: Vec<VertexEntry>,
+    pub(crate) families: Vec<Box<dyn EdgeFamily>>,
+    family_index: HashMap<TypeId, usize>,
+    /// Bumped whenever vertices or edges are added or flags change: the structure of `H`
+    /// built for one topology is reused only while this is unchanged.
+    pub(crate) topology_version: u64,
+}
+
+impl Graph {
+    /// An empty graph.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a vertex with the given initial estimate.
+    pub fn add_vertex<V: Vertex>(&mut self, estimate: V) -> VertexId<V> {
+        let (store, vec) = self.stores.get_mut_or_insert::<V>();
+        let local = vec.len() as u32;
+        vec.push(estimate);
+        let global = self.vertices.len() as u32;
+        self.vertices.push(VertexEntry {
+            store: store as u32,
+            local,
+            fixed: false,
+            marginalized: false,
+        });
+        self.topology_version += 1;
+        VertexId::new(global, local)
+    }
+
+    /// Adds an edge. Fails if it refers to a vertex not in this graph, or connects a vertex
+    /// to itself.
+    pub fn add_edge<Ed, const E: usize, const D: usize>(
+        &mut self,
+        edge: Ed,
+    ) -> Result<(), GraphError>
+    where
+        Ed: Edge<E, D>,
+    {
+        const {
+            assert!(
+                D == <Ed::Vertices as VertexSet>::TOTAL_DIM,
+                "edge Jacobian width D differs from the sum of its vertices' dimensions"
+            )
+        };
+        let mut idx = Vec::with_capacity(<Ed::Vertices as VertexSet>::N);
+        <Ed::Vertices as VertexSet>::indices(&edge.vertices(), &mut idx);
+        for (k, &(g, l)) in idx.iter().enumerate() {
+            let ok = self.vertices.get(g as usize).is_some_and(|v| {
+                v.local == l
+                    && self.stores.stores[v.store as usize].dim()
+                        == <Ed::Vertices as VertexSet>::dim(k)
+            });
+            if !ok {
+                return Err(GraphError::UnknownVertex { index: g as usize });
+            }
+            if idx[..k].iter().any(|&(h, _)| h == g) {
+                return Err(GraphError::SelfLoop { index: g as usize });
+            }
+        }
+        let next = self.families.len();
+        let f = *self.family_index.entry(TypeId::of::<Ed>()).or_insert(next);
+        if f == next {
+            self.families.push(Box::new(Family::<Ed, E, D>::new()));
+        }
+        let fam = self.families[f]
+            .as_any_mut()
+            .downcast_mut::<Family<Ed, E, D>>()
+            .expect("family registered under its own TypeId");
+        fam.push(edge, &idx);
+        self.topology_version += 1;
+        Ok(())
+    }
+
+    /// The current estimate of a vertex.
+    pub fn vertex<V: Vertex>(&self, id: VertexId<V>) -> &V {
+        &self.stores.get::<V>()[id.local as usize]
+    }
+
+    /// Mutable access to the estimate of a vertex (e.g. to set an initial guess).
+    pub fn vertex_mut<V: Vertex>(&mut self, id: VertexId<V>) -> &mut V {
+        &mut self.stores.get_mut_or_insert::<V>().1[id.local as usize]
+    }
+
+    /// Every vertex of type `V`, in insertion order of that type.
+    pub fn vertices_of<V: Vertex>(&self) -> &[V] {
+        self.stores.get::<V>()
+    }
+
+    /// Every edge of type `Ed`, in insertion order.
+    pub fn edges_of<Ed: Edge<E, D>, const E: usize, const D: usize>(&self) -> &[Ed] {
+        match self.family_index.get(&TypeId::of::<Ed>()) {
+            Some(&f) => self.families[f]
+                .as_any()
+                .downcast_ref::<Family<Ed, E, D>>()
+                .map(|f| f.edges())
+                .unwrap_or(&[]),
+            None => &[],
+        }
+    }
+
+    /// Holds a vertex constant (it is left out of the linear system), or releases it.
+    pub fn set_fixed(&mut self, id: impl Into<AnyVertexId>, fixed: bool) {
+        let id = id.into();
+        self.vertices[id.index()].fixed = fixed;
+        self.topology_version += 1;
+    }
+
+    /// Whether a vertex is held constant.
+    pub fn is_fixed(&self, id: impl Into<AnyVertexId>) -> bool {
+        self.vertices[id.into().index()].fixed
+    }
+
+    /// Marks a vertex for elimination by the Schur complement (landmarks, BA points).
+    pub fn set_marginalized(&mut self, id: impl Into<AnyVertexId>, marginalized: bool) {
+        let id = id.into();
+        self.vertices[id.index()].marginalized = marginalized;
+        self.topology_version += 1;
+    }
+
+    /// Whether a vertex is marked for elimination by the Schur complement.
+    pub fn is_marginalized(&self, id: impl Into<AnyVertexId>) -> bool {
+        self.vertices[id.into().index()].marginalized
+    }
+
+    /// Number of vertices of every type.
+    pub fn num_vertices(&self) -> usize {
+        self.vertices.len()
+    }
+
+    /// Number of edges of every type.
+    pub fn num_edges(&self) -> usize {
+        self.families.iter().map(|f| f.len()).sum()
+    }
+
+    /// Number of vertices held fixed.
+    pub fn num_fixed(&self) -> usize {
+        self.vertices.iter().filter(|v| v.fixed).count()
+    }
+
+    /// Tangent dimension of a vertex.
+    pub fn vertex_dim(&self, id: AnyVertexId) -> usize {
+        self.stores.stores[self.vertices[id.index()].store as usize].dim()
+    }
+
+    /// The handle of the `index`-th vertex (in insertion order), if any.
+    pub fn any_vertex(&self, index: usize) -> Option<AnyVertexId> {
+        (index < self.vertices.len()).then_some(AnyVertexId(index as u32))
+    }
+
+    /// The sum over all edges of `eᵀ Ω e`, as g2o reports it (no factor ½).
+    pub fn chi2(&self) -> f64 {
+        self.families
+            .iter()
+            .map(|f| f.chi2(&self.stores, rayon::current_num_threads() > 1))
+            .sum()
+    }
+
+    /// Per edge family: type name and edge count.
+    pub fn edge_counts(&self) -> Vec<(&'static str, usize)> {
+        self.families
+            .iter()
+            .map(|f| (f.type_name(), f.len()))
+            .collect()
+    }
+
+    /// Per vertex type: type name and vertex count.
+    pub fn vertex_counts(&self) -> Vec<(&'static str, usize)> {
+        let mut counts = vec![0usize; self.stores.stores.len()];
+        for v in &self.vertices {
+            counts[v.store as usize] += 1;
+        }
+        self.stores
+            .stores
+            .iter()
+            .zip(counts)
+            .map(|(s, c)| (s.type_name(), c))
+            .collect()
+    }
+
+    /// The vertices each edge connects (indices into all vertices), family by family.
+    pub fn edge_vertex_lists(&self) -> impl Iterator<Item = Vec<AnyVertexId>> + '_ {
+        self.families.iter().flat_map(|f| {
+            (0..f.len()).map(move |e| {
+                f.edge_vertices(e)
+                    .iter()
+                    .map(|&(g, _)| AnyVertexId(g))
+                    .collect()
+            })
+        })
+    }
+
+    /// Applies `delta` to the vertex: `x ← x ⊞ δ`.
+    pub fn oplus(&mut self, id: AnyVertexId, delta: &[f64]) {
+        let v = self.vertices[id.index()];
+        self.stores.stores[v.store as usize].oplus(v.local as usize, delta);
+    }
+
+    /// Saves every estimate.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            stores: self.stores.stores.iter().map(|s| s.clone_box()).collect(),
+        }
+    }
+
+    /// Restores every estimate from a snapshot of this graph.
+    pub fn restore(&mut self, snapshot: &Snapshot) {
+        for (s, saved) in self.stores.stores.iter_mut().zip(&snapshot.stores) {
+            s.copy_from(saved.as_ref());
+        }
+    }
+
+    /// Connected components of the graph (vertices linked by edges), each a sorted list.
+    pub fn connected_components(&self) -> Vec<Vec<AnyVertexId>> {
+        let n = self.vertices.len();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        for f in &self.families {
+            for e in 0..f.len() {
+                let vs = f.edge_vertices(e);
+                let r0 = find(&mut parent, vs[0].0 as usize);
+                for &(g, _) in &vs[1..] {
+                    let r = find(&mut parent, g as usize);
+                    parent[r] = r0;
+                }
+            }
+        }
+        let mut groups: HashMap<usize, Vec<AnyVertexId>> = HashMap::new();
+        for v in 0..n {
+            let r = find(&mut parent, v);
+            groups.entry(r).or_default().push(AnyVertexId(v as u32));
+        }
+        let mut out: Vec<_> = groups.into_values().collect();
+        out.sort_by_key(|c| c[0]);
+        out
+    }
+
+    pub(crate) fn entry(&self, id: usize) -> &VertexEntry {
+        &self.vertices[id]
+    }
+}
+
+impl<V> From<VertexId<V>> for AnyVertexId {
+    fn from(id: VertexId<V>) -> Self {
+        AnyVertexId(id.global)
+    }
+}

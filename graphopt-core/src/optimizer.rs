@@ -1,0 +1,292 @@
+//! The optimization loop: build the system, take a step, check the stopping rules.
+
+use std::time::Instant;
+
+use crate::algorithm::{inf_norm, Algorithm, AlgorithmKind};
+use crate::error::OptimizeError;
+use crate::graph::Graph;
+use crate::solver::{LinearSolver, SolverKind};
+use crate::system::{PhaseTimes, System};
+use crate::AnyVertexId;
+
+/// Why an optimization stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// The relative decrease of chi2 fell below the tolerance.
+    Converged,
+    /// The gradient `b` is (numerically) zero.
+    SmallGradient,
+    /// The step is (numerically) zero.
+    SmallStep,
+    /// No step reducing chi2 could be found (LM: damping exhausted; dogleg: radius collapsed).
+    NoDecrease,
+    /// A step produced a non-finite chi2 and was undone.
+    NumericalFailure,
+}
+
+impl StopReason {
+    /// A stable snake_case name (used in the stats JSON).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::MaxIterations => "max_iterations",
+            Self::Converged => "converged",
+            Self::SmallGradient => "small_gradient",
+            Self::SmallStep => "small_step",
+            Self::NoDecrease => "no_decrease",
+            Self::NumericalFailure => "numerical_failure",
+        }
+    }
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Settings of an optimization run.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Step policy.
+    pub algorithm: AlgorithmKind,
+    /// Linear solver (ignored when one is given with [`Optimizer::with_solver`]).
+    pub solver: SolverKind,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Stop when an accepted step decreases chi2 by less than this fraction.
+    pub relative_tolerance: f64,
+    /// Stop when `‖b‖∞` is below this.
+    pub gradient_tolerance: f64,
+    /// Stop when `‖Δx‖∞` is below this.
+    pub step_tolerance: f64,
+    /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex (g2o's
+    /// command-line tool does the same) and report it in the summary.
+    pub fix_gauge: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            algorithm: AlgorithmKind::LevenbergMarquardt,
+            solver: SolverKind::Cholesky,
+            max_iterations: 100,
+            relative_tolerance: 1e-10,
+            gradient_tolerance: 1e-12,
+            step_tolerance: 1e-14,
+            fix_gauge: true,
+        }
+    }
+}
+
+/// Statistics of one iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationStats {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// chi2 after the iteration.
+    pub chi2: f64,
+    /// LM damping, dogleg radius, 0 for GN.
+    pub lambda: f64,
+    /// Wall time of the iteration in seconds.
+    pub seconds: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+    /// Damped solves tried.
+    pub trials: usize,
+}
+
+/// What an optimization run did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// chi2 at the initial estimate.
+    pub initial_chi2: f64,
+    /// chi2 at the final estimate.
+    pub final_chi2: f64,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Why it stopped.
+    pub stop_reason: StopReason,
+    /// Wall time of the whole run (structure, iterations), in seconds.
+    pub seconds: f64,
+    /// Per-iteration statistics.
+    pub per_iteration: Vec<IterationStats>,
+    /// Time per phase.
+    pub times: PhaseTimes,
+    /// The vertex fixed automatically to remove the gauge freedom, if any.
+    pub gauge_fixed: Option<AnyVertexId>,
+    /// Number of scalar unknowns.
+    pub unknowns: usize,
+    /// Name of the linear solver.
+    pub solver: String,
+    /// Name of the algorithm.
+    pub algorithm: String,
+}
+
+type Observer = Box<dyn FnMut(&IterationStats) + Send>;
+
+/// Runs a step policy with a linear solver on a graph.
+///
+/// ```
+/// use graphopt_core::{Optimizer, Options};
+/// let opt = Optimizer::new(Options { max_iterations: 20, ..Options::default() });
+/// # let _ = opt;
+/// ```
+pub struct Optimizer {
+    /// Settings.
+    pub options: Options,
+    algorithm: Box<dyn Algorithm>,
+    solver: Option<Box<dyn LinearSolver>>,
+    observer: Option<Observer>,
+}
+
+impl Optimizer {
+    /// An optimizer with the built-in algorithm and solver named in `options`.
+    pub fn new(options: Options) -> Self {
+        Self {
+            algorithm: options.algorithm.build(),
+            solver: None,
+            options,
+            observer: None,
+        }
+    }
+
+    /// Uses a custom linear solver instead of `options.solver`.
+    pub fn with_solver(mut self, solver: Box<dyn LinearSolver>) -> Self {
+        self.solver = Some(solver);
+        self
+    }
+
+    /// Uses a custom step policy instead of `options.algorithm`.
+    pub fn with_algorithm(mut self, algorithm: Box<dyn Algorithm>) -> Self {
+        self.algorithm = algorithm;
+        self
+    }
+
+    /// Calls `f` after every iteration (for progress output).
+    pub fn on_iteration(mut self, f: impl FnMut(&IterationStats) + Send + 'static) -> Self {
+        self.observer = Some(Box::new(f));
+        self
+    }
+
+    /// Checks that every connected component is anchored by a fixed vertex or a unary edge;
+    /// fixes the first vertex when nothing anchors the graph and `fix_gauge` is set.
+    fn anchor(&self, graph: &mut Graph) -> Result<Option<AnyVertexId>, OptimizeError> {
+        let mut anchored = vec![false; graph.num_vertices()];
+        for (v, a) in anchored.iter_mut().enumerate() {
+            *a = graph.entry(v).fixed;
+        }
+        for vs in graph.edge_vertex_lists() {
+            if vs.len() == 1 {
+                anchored[vs[0].index()] = true;
+            }
+        }
+        let mut gauge_fixed = None;
+        if self.options.fix_gauge && !anchored.iter().any(|&a| a) {
+            if let Some(first) = graph.any_vertex(0) {
+                graph.set_fixed(first, true);
+                anchored[0] = true;
+                gauge_fixed = Some(first);
+            }
+        }
+        for comp in graph.connected_components() {
+            if !comp.iter().any(|v| anchored[v.index()]) {
+                if let Some(fixed) = gauge_fixed {
+                    graph.set_fixed(fixed, false);
+                }
+                return Err(OptimizeError::Unanchored {
+                    vertex: comp[0].index(),
+                    size: comp.len(),
+                });
+            }
+        }
+        Ok(gauge_fixed)
+    }
+
+    /// Optimizes the graph in place.
+    pub fn optimize(&mut self, graph: &mut Graph) -> Result<Summary, OptimizeError> {
+        let start = Instant::now();
+        if graph.num_edges() == 0 {
+            return Err(OptimizeError::NoEdges);
+        }
+        let gauge_fixed = self.anchor(graph)?;
+        let solver = self
+            .solver
+            .take()
+            .unwrap_or_else(|| self.options.solver.build());
+        let solver_name = solver.name().to_string();
+        let mut system = System::new(graph, solver)?;
+        let mut chi2 = system.build(graph);
+        let initial_chi2 = chi2;
+        if !chi2.is_finite() {
+            return Err(OptimizeError::NonFiniteInitial(chi2));
+        }
+        let mut per_iteration = Vec::new();
+        let mut stop_reason = StopReason::MaxIterations;
+        let mut it = 0;
+        while it < self.options.max_iterations {
+            if inf_norm(system.gradient()) < self.options.gradient_tolerance {
+                stop_reason = StopReason::SmallGradient;
+                break;
+            }
+            let t = Instant::now();
+            let out = self.algorithm.iterate(graph, &mut system, chi2)?;
+            it += 1;
+            let prev = chi2;
+            chi2 = out.chi2;
+            let stats = IterationStats {
+                iteration: it,
+                chi2,
+                lambda: out.lambda,
+                seconds: t.elapsed().as_secs_f64(),
+                accepted: out.accepted,
+                trials: out.trials,
+            };
+            if let Some(f) = self.observer.as_mut() {
+                f(&stats);
+            }
+            per_iteration.push(stats);
+            if let Some(stop) = out.stop {
+                stop_reason = stop;
+                break;
+            }
+            if out.accepted {
+                if prev > 0.0 && ((prev - chi2) / prev).abs() < self.options.relative_tolerance {
+                    stop_reason = StopReason::Converged;
+                    break;
+                }
+                if chi2 == 0.0 {
+                    stop_reason = StopReason::Converged;
+                    break;
+                }
+                if out.step_norm < self.options.step_tolerance {
+                    stop_reason = StopReason::SmallStep;
+                    break;
+                }
+            }
+            if it < self.options.max_iterations {
+                let t = Instant::now();
+                chi2 = system.build(graph);
+                // Building is part of the next iteration's time.
+                if let Some(last) = per_iteration.last_mut() {
+                    last.seconds += t.elapsed().as_secs_f64();
+                }
+            }
+        }
+        let times = system.times;
+        Ok(Summary {
+            initial_chi2,
+            final_chi2: chi2,
+            iterations: it,
+            stop_reason,
+            seconds: start.elapsed().as_secs_f64(),
+            per_iteration,
+            times,
+            gauge_fixed,
+            unknowns: system.dim(),
+            solver: solver_name,
+            algorithm: self.algorithm.name().to_string(),
+        })
+    }
+}

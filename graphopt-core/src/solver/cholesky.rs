@@ -1,0 +1,260 @@
+//! Sparse Cholesky with faer: ordering and symbolic analysis once, numeric refactor per call.
+//!
+//! Measured choices (see `../shared/PERF-NOTES.md`):
+//! - the fill-reducing ordering is AMD on the *block* graph, expanded to scalars: faster to
+//!   compute than scalar AMD and with the same or less fill;
+//! - faer's automatic simplicial/supernodal choice is wrong on some pose graphs, so by default
+//!   both are analyzed and the first factorization times both, keeping the faster;
+//! - the factor's value buffer and the workspace are kept across factorizations;
+//! - factorization is sequential (a second thread never helped on two cores).
+
+use std::time::Instant;
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::{amd, SupernodalThreshold};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::LinearSolver;
+use crate::error::SolverError;
+use crate::structure::BlockPattern;
+
+/// How to choose between simplicial and supernodal factorization.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SupernodalChoice {
+    /// Analyze both; time one factorization of each on the first values; keep the faster.
+    #[default]
+    Measure,
+    /// faer's own heuristic.
+    FaerAuto,
+    /// Always simplicial (best for very sparse 2D graphs).
+    Simplicial,
+    /// Always supernodal (best for 3D graphs and dense fronts).
+    Supernodal,
+}
+
+struct Factor {
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+}
+
+impl Factor {
+    fn new(
+        a: SymbolicSparseColMatRef<'_, usize>,
+        perm: &[usize],
+        perm_inv: &[usize],
+        threshold: SupernodalThreshold,
+    ) -> Result<Self, SolverError> {
+        let perm = faer::perm::PermRef::new_checked(perm, perm_inv, a.nrows());
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: threshold,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(a, Side::Upper, SymmetricOrdering::Custom(perm), params)
+                .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem = MemBuffer::try_new(req)
+            .map_err(|_| SolverError::Factorization("out of memory".into()))?;
+        let l_values = vec![0.0; symbolic.len_val()];
+        Ok(Self {
+            symbolic,
+            l_values,
+            mem,
+        })
+    }
+
+    fn factor(&mut self, a: SparseColMatRef<'_, usize, f64>) -> Result<(), SolverError> {
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                a,
+                Side::Upper,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.mem),
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|e| match e {
+                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
+                    SolverError::NotPositiveDefinite { column: index }
+                }
+            })
+    }
+
+    fn solve(&mut self, rhs: &mut [f64]) {
+        let n = rhs.len();
+        let llt = LltRef::new(&self.symbolic, &self.l_values);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+    }
+
+    fn is_supernodal(&self) -> bool {
+        matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
+    }
+}
+
+/// Sparse Cholesky `H = L Lᵀ` (faer), with a block-AMD ordering computed once per pattern.
+#[derive(Default)]
+pub struct SparseCholesky {
+    /// How to choose simplicial or supernodal.
+    pub choice: SupernodalChoice,
+    pattern: Option<SymbolicSparseColMat<usize>>,
+    candidates: Vec<Factor>,
+    chosen: Option<usize>,
+    factored: bool,
+}
+
+impl SparseCholesky {
+    /// A solver with the given simplicial/supernodal policy.
+    pub fn new(choice: SupernodalChoice) -> Self {
+        Self {
+            choice,
+            ..Default::default()
+        }
+    }
+
+    /// Whether the factorization in use is supernodal (after the first `factor`).
+    pub fn is_supernodal(&self) -> Option<bool> {
+        self.chosen.map(|c| self.candidates[c].is_supernodal())
+    }
+
+    /// Number of stored entries of the factor `L` in use.
+    pub fn factor_nnz(&self) -> Option<usize> {
+        self.chosen.map(|c| self.candidates[c].symbolic.len_val())
+    }
+}
+
+/// AMD on the block pattern, expanded to a scalar permutation (forward, inverse).
+pub(crate) fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), SolverError> {
+    let nb = pattern.num_blocks();
+    let sym = SymbolicSparseColMatRef::new_checked(
+        nb,
+        nb,
+        &pattern.block_col_ptr,
+        None,
+        &pattern.block_row_idx,
+    );
+    let mut bperm = vec![0usize; nb];
+    let mut bperm_inv = vec![0usize; nb];
+    let nnz = pattern.block_row_idx.len();
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nb, nnz))
+        .map_err(|_| SolverError::Factorization("out of memory".into()))?;
+    amd::order(
+        &mut bperm,
+        &mut bperm_inv,
+        sym,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
+    let n = pattern.dim();
+    let mut perm = Vec::with_capacity(n);
+    for &b in &bperm {
+        perm.extend(pattern.block_start[b]..pattern.block_start[b + 1]);
+    }
+    let mut inv = vec![0usize; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    Ok((perm, inv))
+}
+
+impl LinearSolver for SparseCholesky {
+    fn name(&self) -> &str {
+        "cholesky"
+    }
+
+    fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {
+        let n = pattern.dim();
+        let sym = SymbolicSparseColMat::new_checked(
+            n,
+            n,
+            pattern.col_ptr.clone(),
+            None,
+            pattern.row_idx.clone(),
+        );
+        let (perm, inv) = block_amd(pattern)?;
+        let thresholds: &[SupernodalThreshold] = match self.choice {
+            SupernodalChoice::Measure => &[
+                SupernodalThreshold::FORCE_SIMPLICIAL,
+                SupernodalThreshold::FORCE_SUPERNODAL,
+            ],
+            SupernodalChoice::FaerAuto => &[SupernodalThreshold::AUTO],
+            SupernodalChoice::Simplicial => &[SupernodalThreshold::FORCE_SIMPLICIAL],
+            SupernodalChoice::Supernodal => &[SupernodalThreshold::FORCE_SUPERNODAL],
+        };
+        self.candidates = thresholds
+            .iter()
+            .map(|&t| Factor::new(sym.as_ref(), &perm, &inv, t))
+            .collect::<Result<_, _>>()?;
+        self.chosen = (self.candidates.len() == 1).then_some(0);
+        self.pattern = Some(sym);
+        self.factored = false;
+        Ok(())
+    }
+
+    fn factor(&mut self, _pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
+        self.factored = false;
+        let sym = self.pattern.as_ref().ok_or(SolverError::NotFactored)?;
+        let a = SparseColMatRef::new(sym.as_ref(), values);
+        match self.chosen {
+            Some(c) => self.candidates[c].factor(a)?,
+            None => {
+                // First values: time every candidate, keep the fastest that succeeds.
+                let mut best: Option<(usize, f64)> = None;
+                let mut last_err = None;
+                for (i, f) in self.candidates.iter_mut().enumerate() {
+                    let t = Instant::now();
+                    match f.factor(a) {
+                        Ok(()) => {
+                            let s = t.elapsed().as_secs_f64();
+                            if best.is_none_or(|(_, b)| s < b) {
+                                best = Some((i, s));
+                            }
+                        }
+                        Err(e) => last_err = Some(e),
+                    }
+                }
+                match best {
+                    Some((i, _)) => {
+                        // Keep only the winner; its factor holds the current values.
+                        let winner = self.candidates.swap_remove(i);
+                        self.candidates = vec![winner];
+                        self.chosen = Some(0);
+                    }
+                    None => return Err(last_err.expect("at least one candidate")),
+                }
+            }
+        }
+        self.factored = true;
+        Ok(())
+    }
+
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+        if !self.factored {
+            return Err(SolverError::NotFactored);
+        }
+        let c = self.chosen.ok_or(SolverError::NotFactored)?;
+        self.candidates[c].solve(rhs);
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolverError::NonFinite)
+        }
+    }
+}

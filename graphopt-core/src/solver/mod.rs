@@ -1,0 +1,77 @@
+//! Linear solvers for `H Δx = −b`, behind one trait.
+//!
+//! The [`System`](crate::System) owns `H` as the upper triangle of a symmetric matrix in
+//! compressed sparse columns with a fixed pattern ([`BlockPattern`]). A solver sees the pattern
+//! once ([`LinearSolver::analyze`]: ordering, symbolic factorization), then the values each
+//! iteration ([`LinearSolver::factor`]), then right-hand sides ([`LinearSolver::solve`]).
+//! Only slices and index arrays cross this seam.
+
+mod cholesky;
+mod dense;
+mod pcg;
+
+pub use cholesky::{SparseCholesky, SupernodalChoice};
+pub use dense::DenseCholesky;
+pub use pcg::Pcg;
+
+use crate::error::SolverError;
+use crate::structure::BlockPattern;
+
+/// A solver for symmetric positive-definite systems with a fixed block pattern.
+///
+/// Implement it to plug in your own solver; pass it to
+/// [`Optimizer::with_solver`](crate::Optimizer::with_solver).
+pub trait LinearSolver: Send {
+    /// Short name for reports ("cholesky", "pcg", …).
+    fn name(&self) -> &str;
+    /// Called once per pattern: ordering, symbolic analysis, buffers.
+    fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError>;
+    /// Called for every new set of values of the matrix (upper triangle, in pattern order).
+    fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError>;
+    /// Overwrites `rhs` with the solution of `H x = rhs` for the last factored values.
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError>;
+}
+
+/// The built-in solvers, by name (what the CLI's `--solver` takes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverKind {
+    /// Sparse Cholesky (faer), supernodal or simplicial chosen per pattern.
+    Cholesky,
+    /// Dense Cholesky of the whole system: for small problems.
+    Dense,
+    /// Conjugate gradients with a block-Jacobi preconditioner.
+    Pcg,
+}
+
+impl SolverKind {
+    /// A new solver of this kind with default settings.
+    pub fn build(self) -> Box<dyn LinearSolver> {
+        match self {
+            SolverKind::Cholesky => Box::new(SparseCholesky::default()),
+            SolverKind::Dense => Box::new(DenseCholesky::default()),
+            SolverKind::Pcg => Box::new(Pcg::default()),
+        }
+    }
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "cholesky" => Ok(Self::Cholesky),
+            "dense" => Ok(Self::Dense),
+            "pcg" => Ok(Self::Pcg),
+            other => Err(format!(
+                "unknown solver '{other}': expected cholesky, dense or pcg"
+            )),
+        }
+    }
+}
+
+/// Dense inverse of a small symmetric positive-definite block (stored column-major), via
+/// Cholesky; `None` if not positive definite.
+pub(crate) fn invert_spd(block: &[f64], d: usize) -> Option<Vec<f64>> {
+    let m = nalgebra::DMatrix::from_column_slice(d, d, block);
+    let chol = nalgebra::Cholesky::new(m)?;
+    Some(chol.inverse().as_slice().to_vec())
+}

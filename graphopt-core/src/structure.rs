@@ -1,0 +1,259 @@
+//! The block structure of the normal equations, built once per topology.
+//!
+//! Every free vertex becomes one block row/column of `H` (fixed vertices are left out:
+//! they fix the gauge). `H` is stored as the upper triangle in compressed sparse columns,
+//! the pattern being the graph's adjacency. For each edge the structure records where each
+//! of its Hessian blocks lives in the value array (the safe form of g2o's
+//! `mapHessianMemory`), so that accumulation writes `H_kl += J_kᵀ Ω J_l` straight into place.
+//!
+//! Within block column `J`, every scalar column holds first the rows of the off-diagonal
+//! blocks `I < J` (in increasing `I`), then the diagonal block's rows up to the diagonal.
+//! So block `(I, J)` starts at the same offset `base(I, J)` in every column of block `J`.
+
+use crate::error::OptimizeError;
+use crate::Graph;
+
+/// Marks a vertex (or a pair slot) that is not part of the linear system.
+pub const NOT_IN_SYSTEM: u32 = u32::MAX;
+
+/// Where an edge's Hessian block `(k, l)` (positions in the edge, `k ≤ l`) lives in `H`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairSlot {
+    /// Offset of the block's first row within each column of its block column, or
+    /// [`NOT_IN_SYSTEM`] when either vertex is fixed.
+    pub base: u32,
+    /// First scalar column of the block column.
+    pub col0: u32,
+    /// True when vertex `k`'s block comes after vertex `l`'s, so the stored block is the
+    /// transpose of `H_kl`.
+    pub transposed: bool,
+}
+
+/// The slots of every edge of one family.
+#[derive(Clone, Debug, Default)]
+pub struct FamilyLayout {
+    /// Per edge and vertex position: first row of the vertex in `b`, or [`NOT_IN_SYSTEM`].
+    pub b_offset: Vec<u32>,
+    /// Per edge, the `N(N+1)/2` pairs `(k, l)` with `k ≤ l`, in row-major order.
+    pub pairs: Vec<PairSlot>,
+}
+
+/// The pattern of the (upper triangle of the) system matrix, at block and scalar level.
+#[derive(Clone, Debug, Default)]
+pub struct BlockPattern {
+    /// Size of each block.
+    pub block_dim: Vec<usize>,
+    /// First scalar row/column of each block (length `blocks + 1`).
+    pub block_start: Vec<usize>,
+    /// Block upper pattern, compressed by column: rows `I ≤ J` of block column `J`.
+    pub block_col_ptr: Vec<usize>,
+    /// Block row indices, sorted within each block column; the last one is the diagonal.
+    pub block_row_idx: Vec<usize>,
+    /// Scalar upper pattern, compressed by column.
+    pub col_ptr: Vec<usize>,
+    /// Scalar row indices, sorted within each column; the last one is the diagonal.
+    pub row_idx: Vec<usize>,
+    /// Number of leading blocks that are not marginalized (cameras/poses); the rest are
+    /// eliminated by a Schur complement when the solver asks for it.
+    pub num_kept_blocks: usize,
+}
+
+impl BlockPattern {
+    /// Number of scalar unknowns.
+    pub fn dim(&self) -> usize {
+        *self.block_start.last().unwrap_or(&0)
+    }
+    /// Number of blocks.
+    pub fn num_blocks(&self) -> usize {
+        self.block_dim.len()
+    }
+    /// Number of stored (upper-triangle) scalar entries.
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+    /// Index in the value array of the diagonal entry of scalar column `j`.
+    pub fn diag_index(&self, j: usize) -> usize {
+        self.col_ptr[j + 1] - 1
+    }
+    /// Offset of block row `i` within each column of block column `j` (`i ≤ j`), if stored.
+    pub fn block_base(&self, i: usize, j: usize) -> Option<usize> {
+        let rows = &self.block_row_idx[self.block_col_ptr[j]..self.block_col_ptr[j + 1]];
+        let pos = rows.binary_search(&i).ok()?;
+        Some(rows[..pos].iter().map(|&r| self.block_dim[r]).sum())
+    }
+    /// `y = H x` for the symmetric matrix whose upper triangle has the given values.
+    pub fn sym_matvec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..self.dim() {
+            let (s, e) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            let xj = x[j];
+            let mut acc = 0.0;
+            for p in s..e {
+                let i = self.row_idx[p];
+                let v = values[p];
+                y[i] += v * xj;
+                if i != j {
+                    acc += v * x[i];
+                }
+            }
+            y[j] += acc;
+        }
+    }
+}
+
+/// The structure of the normal equations for one topology of a graph.
+#[derive(Clone, Debug, Default)]
+pub struct Structure {
+    /// Block of each vertex (by insertion index), or [`NOT_IN_SYSTEM`] for fixed vertices.
+    pub block_of: Vec<u32>,
+    /// Vertex (insertion index) of each block.
+    pub vertex_of_block: Vec<u32>,
+    /// The pattern of `H`.
+    pub pattern: BlockPattern,
+    /// Per edge family (in the graph's family order), the slots of its edges.
+    pub layouts: Vec<FamilyLayout>,
+    pub(crate) topology_version: u64,
+}
+
+impl Structure {
+    /// Builds the structure of `H` for the graph as it is now.
+    ///
+    /// Free, non-marginalized vertices come first (in insertion order), then marginalized
+    /// ones, so that a Schur complement can eliminate a trailing block-diagonal part.
+    pub fn build(graph: &Graph) -> Result<Self, OptimizeError> {
+        let nv = graph.num_vertices();
+        let mut block_of = vec![NOT_IN_SYSTEM; nv];
+        let mut vertex_of_block = Vec::new();
+        let mut block_dim = Vec::new();
+        for pass_marg in [false, true] {
+            for v in 0..nv {
+                let e = graph.entry(v);
+                if !e.fixed && e.marginalized == pass_marg {
+                    block_of[v] = vertex_of_block.len() as u32;
+                    vertex_of_block.push(v as u32);
+                    block_dim.push(graph.vertex_dim(crate::AnyVertexId(v as u32)));
+                }
+            }
+        }
+        let num_kept_blocks = (0..nv)
+            .filter(|&v| !graph.entry(v).fixed && !graph.entry(v).marginalized)
+            .count();
+        let nb = block_dim.len();
+        if nb == 0 {
+            return Err(OptimizeError::NothingToOptimize);
+        }
+        let mut block_start = Vec::with_capacity(nb + 1);
+        block_start.push(0);
+        for &d in &block_dim {
+            block_start.push(block_start.last().unwrap() + d);
+        }
+
+        // Block adjacency (upper), from every edge's free vertices.
+        let mut adj: Vec<Vec<usize>> = (0..nb).map(|j| vec![j]).collect();
+        for fam in &graph.families {
+            for e in 0..fam.len() {
+                let vs = fam.edge_vertices(e);
+                for (a, &(ga, _)) in vs.iter().enumerate() {
+                    for &(gb, _) in &vs[a + 1..] {
+                        let (ba, bb) = (block_of[ga as usize], block_of[gb as usize]);
+                        if ba != NOT_IN_SYSTEM && bb != NOT_IN_SYSTEM {
+                            let (i, j) = (ba.min(bb) as usize, ba.max(bb) as usize);
+                            adj[j].push(i);
+                        }
+                    }
+                }
+            }
+        }
+        let mut block_col_ptr = Vec::with_capacity(nb + 1);
+        let mut block_row_idx = Vec::new();
+        block_col_ptr.push(0);
+        for rows in &mut adj {
+            rows.sort_unstable();
+            rows.dedup();
+            block_row_idx.extend_from_slice(rows);
+            block_col_ptr.push(block_row_idx.len());
+        }
+        drop(adj);
+
+        // Scalar pattern.
+        let n = block_start[nb];
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for j in 0..nb {
+            let rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
+            for c in 0..block_dim[j] {
+                for &i in &rows[..rows.len() - 1] {
+                    row_idx.extend(block_start[i]..block_start[i] + block_dim[i]);
+                }
+                row_idx.extend(block_start[j]..=block_start[j] + c);
+                col_ptr.push(row_idx.len());
+            }
+        }
+        if row_idx.len() > u32::MAX as usize {
+            return Err(OptimizeError::TooLarge);
+        }
+        let pattern = BlockPattern {
+            block_dim,
+            block_start,
+            block_col_ptr,
+            block_row_idx,
+            col_ptr,
+            row_idx,
+            num_kept_blocks,
+        };
+
+        let mut layouts = Vec::with_capacity(graph.families.len());
+        for fam in &graph.families {
+            let n_v = fam.arity();
+            let mut layout = FamilyLayout {
+                b_offset: Vec::with_capacity(fam.len() * n_v),
+                pairs: Vec::with_capacity(fam.len() * n_v * (n_v + 1) / 2),
+            };
+            for e in 0..fam.len() {
+                let vs = fam.edge_vertices(e);
+                for &(g, _) in vs {
+                    let b = block_of[g as usize];
+                    layout.b_offset.push(if b == NOT_IN_SYSTEM {
+                        NOT_IN_SYSTEM
+                    } else {
+                        pattern.block_start[b as usize] as u32
+                    });
+                }
+                for k in 0..n_v {
+                    for l in k..n_v {
+                        let (bk, bl) = (block_of[vs[k].0 as usize], block_of[vs[l].0 as usize]);
+                        if bk == NOT_IN_SYSTEM || bl == NOT_IN_SYSTEM {
+                            layout.pairs.push(PairSlot {
+                                base: NOT_IN_SYSTEM,
+                                col0: 0,
+                                transposed: false,
+                            });
+                            continue;
+                        }
+                        let (i, j) = (bk.min(bl) as usize, bk.max(bl) as usize);
+                        let base = pattern.block_base(i, j).expect("edge block in pattern");
+                        layout.pairs.push(PairSlot {
+                            base: base as u32,
+                            col0: pattern.block_start[j] as u32,
+                            transposed: bk > bl,
+                        });
+                    }
+                }
+            }
+            layouts.push(layout);
+        }
+        Ok(Self {
+            block_of,
+            vertex_of_block,
+            pattern,
+            layouts,
+            topology_version: graph.topology_version,
+        })
+    }
+
+    /// Whether this structure still describes the graph's topology.
+    pub fn is_current(&self, graph: &Graph) -> bool {
+        self.topology_version == graph.topology_version
+    }
+}

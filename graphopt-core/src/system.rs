@@ -1,0 +1,160 @@
+//! The linear system of one iteration: `H Δx = −b` with `H = Σ Jᵀ Ω J`, `b = Σ Jᵀ Ω e`.
+//!
+//! The [`System`] owns the values of `H` (in the fixed pattern of the [`Structure`]) and `b`,
+//! applies Levenberg-Marquardt damping in place on the diagonal (`H + λI`) and undoes it, and
+//! hands the values to a [`LinearSolver`]. The symbolic analysis is done once per topology.
+
+use std::time::Instant;
+
+use crate::error::{OptimizeError, SolverError};
+use crate::family::Accumulator;
+use crate::graph::Graph;
+use crate::solver::LinearSolver;
+use crate::structure::Structure;
+use crate::AnyVertexId;
+
+/// Accumulated wall time of each phase, in seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Linearizing every edge and accumulating `H` and `b`.
+    pub linearize: f64,
+    /// Numeric factorization (or preconditioner set-up).
+    pub factor: f64,
+    /// Triangular solves (or iterations of an iterative solver).
+    pub solve: f64,
+    /// Structure, ordering and symbolic analysis (once per topology).
+    pub analyze: f64,
+}
+
+/// The normal equations of a graph at its current estimate.
+pub struct System {
+    structure: Structure,
+    h: Vec<f64>,
+    b: Vec<f64>,
+    diag: Vec<usize>,
+    diag_backup: Vec<f64>,
+    solver: Box<dyn LinearSolver>,
+    /// Phase timings since the system was created.
+    pub times: PhaseTimes,
+    /// Use several threads for linearization (the result does not depend on it).
+    pub parallel: bool,
+}
+
+impl System {
+    /// Builds the structure of `H` for `graph` and analyzes its pattern with `solver`.
+    pub fn new(graph: &Graph, mut solver: Box<dyn LinearSolver>) -> Result<Self, OptimizeError> {
+        let t = Instant::now();
+        let structure = Structure::build(graph)?;
+        solver
+            .analyze(&structure.pattern)
+            .map_err(OptimizeError::Solver)?;
+        let p = &structure.pattern;
+        let diag: Vec<usize> = (0..p.dim()).map(|j| p.diag_index(j)).collect();
+        Ok(Self {
+            h: vec![0.0; p.nnz()],
+            b: vec![0.0; p.dim()],
+            diag_backup: vec![0.0; diag.len()],
+            diag,
+            structure,
+            solver,
+            times: PhaseTimes {
+                analyze: t.elapsed().as_secs_f64(),
+                ..Default::default()
+            },
+            parallel: rayon::current_num_threads() > 1,
+        })
+    }
+
+    /// The structure of `H`.
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+
+    /// Number of scalar unknowns.
+    pub fn dim(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Values of `H` (upper triangle, in pattern order), including any damping.
+    pub fn hessian_values(&self) -> &[f64] {
+        &self.h
+    }
+
+    /// The gradient `b = Σ Jᵀ Ω e` (half the gradient of chi2).
+    pub fn gradient(&self) -> &[f64] {
+        &self.b
+    }
+
+    /// The linear solver.
+    pub fn solver(&self) -> &dyn LinearSolver {
+        self.solver.as_ref()
+    }
+
+    /// Linearizes every edge at the current estimate and fills `H` and `b`; returns chi2.
+    pub fn build(&mut self, graph: &mut Graph) -> f64 {
+        let t = Instant::now();
+        self.h.iter_mut().for_each(|v| *v = 0.0);
+        self.b.iter_mut().for_each(|v| *v = 0.0);
+        let mut acc = Accumulator {
+            col_ptr: &self.structure.pattern.col_ptr,
+            h: &mut self.h,
+            b: &mut self.b,
+        };
+        let stores = &graph.stores;
+        let mut chi2 = 0.0;
+        for (fam, layout) in graph.families.iter_mut().zip(&self.structure.layouts) {
+            chi2 += fam.linearize(stores, layout, &mut acc, self.parallel);
+        }
+        for (k, &d) in self.diag.iter().enumerate() {
+            self.diag_backup[k] = self.h[d];
+        }
+        self.times.linearize += t.elapsed().as_secs_f64();
+        chi2
+    }
+
+    /// Largest diagonal entry of the undamped `H`.
+    pub fn max_diagonal(&self) -> f64 {
+        self.diag_backup.iter().fold(0.0, |m, &v| m.max(v))
+    }
+
+    /// Sets the diagonal to `diag(H) + λ` (Levenberg's damping), in place.
+    pub fn set_lambda(&mut self, lambda: f64) {
+        for (k, &d) in self.diag.iter().enumerate() {
+            self.h[d] = self.diag_backup[k] + lambda;
+        }
+    }
+
+    /// Undoes [`set_lambda`](Self::set_lambda).
+    pub fn restore_diagonal(&mut self) {
+        self.set_lambda(0.0);
+    }
+
+    /// Factors the current `H` and solves `H Δx = −b` into `dx`.
+    pub fn solve(&mut self, dx: &mut [f64]) -> Result<(), SolverError> {
+        let t = Instant::now();
+        let r = self.solver.factor(&self.structure.pattern, &self.h);
+        self.times.factor += t.elapsed().as_secs_f64();
+        r?;
+        let t = Instant::now();
+        for (x, b) in dx.iter_mut().zip(&self.b) {
+            *x = -b;
+        }
+        let r = self.solver.solve(dx);
+        self.times.solve += t.elapsed().as_secs_f64();
+        r
+    }
+
+    /// `Hx` with the undamped `H`.
+    pub fn hessian_times(&mut self, x: &[f64], y: &mut [f64]) {
+        self.restore_diagonal();
+        self.structure.pattern.sym_matvec(&self.h, x, y);
+    }
+
+    /// Applies `x ← x ⊞ Δx` to every free vertex.
+    pub fn apply(&self, graph: &mut Graph, dx: &[f64]) {
+        let p = &self.structure.pattern;
+        for (b, &v) in self.structure.vertex_of_block.iter().enumerate() {
+            graph.oplus(AnyVertexId(v), &dx[p.block_start[b]..p.block_start[b + 1]]);
+        }
+    }
+}
