@@ -208,6 +208,18 @@ impl Graph {
         &self.stores.get::<V>()[id.local as usize]
     }
 
+    /// The typed handle of a vertex, if it has type `V`.
+    pub fn typed<V: Vertex>(&self, id: AnyVertexId) -> Option<VertexId<V>> {
+        let e = self.vertices.get(id.index())?;
+        let s = *self.stores.index.get(&TypeId::of::<V>())?;
+        (e.store as usize == s).then(|| VertexId::new(id.0, e.local))
+    }
+
+    /// Whether the vertex has type `V`.
+    pub fn is_type<V: Vertex>(&self, id: AnyVertexId) -> bool {
+        self.typed::<V>(id).is_some()
+    }
+
     /// Mutable access to the estimate of a vertex (e.g. to set an initial guess).
     pub fn vertex_mut<V: Vertex>(&mut self, id: VertexId<V>) -> &mut V {
         &mut self.stores.get_mut_or_insert::<V>().1[id.local as usize]

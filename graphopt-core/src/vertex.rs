@@ -121,6 +121,9 @@ pub trait VertexSet: 'static {
     fn stores(stores: &crate::graph::VertexStores) -> Self::Stores<'_>;
     /// Borrows the estimates at the given local indices.
     fn fetch<'a>(stores: Self::Stores<'a>, local: &[u32]) -> Self::Refs<'a>;
+    /// The typed handles for untyped ones, or the position of the first one whose vertex has
+    /// another type (or whose count is wrong: position `ids.len()`).
+    fn resolve(graph: &crate::Graph, ids: &[AnyVertexId]) -> Result<Self::Ids, usize>;
     /// Calls `f` with the `k`-th vertex replaced by a copy updated by `delta` (length `dim(k)`).
     fn with_perturbed<R>(
         refs: Self::Refs<'_>,
@@ -150,6 +153,12 @@ macro_rules! impl_vertex_set {
             }
             fn stores(stores: &crate::graph::VertexStores) -> Self::Stores<'_> {
                 ($(stores.get::<$V>(),)+)
+            }
+            fn resolve(graph: &crate::Graph, ids: &[AnyVertexId]) -> Result<Self::Ids, usize> {
+                if ids.len() != $n {
+                    return Err(ids.len().min($n));
+                }
+                Ok(($(graph.typed::<$V>(ids[$i]).ok_or($i as usize)?,)+))
             }
             fn fetch<'a>(stores: Self::Stores<'a>, local: &[u32]) -> Self::Refs<'a> {
                 ($(&stores.$i[local[$i] as usize],)+)
