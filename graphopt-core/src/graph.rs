@@ -55,6 +55,7 @@ impl<V: Vertex> AnyStore for Vec<V> {
 #[derive(Default)]
 pub struct VertexStores {
     stores: Vec<Box<dyn AnyStore>>,
+    types: Vec<TypeId>,
     index: HashMap<TypeId, usize>,
 }
 
@@ -75,6 +76,7 @@ impl VertexStores {
         let s = *self.index.entry(TypeId::of::<V>()).or_insert(next);
         if s == next {
             self.stores.push(Box::new(Vec::<V>::new()));
+            self.types.push(TypeId::of::<V>());
         }
         let store = self.stores[s]
             .as_any_mut()
@@ -213,6 +215,29 @@ impl Graph {
         let e = self.vertices.get(id.index())?;
         let s = *self.stores.index.get(&TypeId::of::<V>())?;
         (e.store as usize == s).then(|| VertexId::new(id.0, e.local))
+    }
+
+    /// The handles of every vertex of type `V`, in insertion order of that type.
+    pub fn vertex_ids_of<V: Vertex>(&self) -> Vec<VertexId<V>> {
+        let Some(&s) = self.stores.index.get(&TypeId::of::<V>()) else {
+            return Vec::new();
+        };
+        self.vertices
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.store as usize == s)
+            .map(|(g, e)| VertexId::new(g as u32, e.local))
+            .collect()
+    }
+
+    /// The `TypeId` of the vertex's Rust type.
+    pub fn vertex_type_id(&self, id: AnyVertexId) -> TypeId {
+        self.stores.types[self.vertices[id.index()].store as usize]
+    }
+
+    /// The type name of the vertex's Rust type.
+    pub fn vertex_type_name(&self, id: AnyVertexId) -> &'static str {
+        self.stores.stores[self.vertices[id.index()].store as usize].type_name()
     }
 
     /// Whether the vertex has type `V`.

@@ -111,6 +111,8 @@ pub trait VertexSet: 'static {
 
     /// Tangent dimension of the `k`-th vertex.
     fn dim(k: usize) -> usize;
+    /// Rust type name of the `k`-th vertex.
+    fn type_name(k: usize) -> &'static str;
     /// Column offset of the `k`-th vertex in the edge Jacobian.
     fn offset(k: usize) -> usize {
         (0..k).map(Self::dim).sum()
@@ -146,6 +148,12 @@ macro_rules! impl_vertex_set {
                 match k {
                     $($i => $V::DIM,)+
                     _ => panic!("vertex position {k} out of range for an edge of {} vertices", $n),
+                }
+            }
+            fn type_name(k: usize) -> &'static str {
+                match k {
+                    $($i => std::any::type_name::<$V>(),)+
+                    _ => "?",
                 }
             }
             fn indices(ids: &Self::Ids, out: &mut Vec<(u32, u32)>) {

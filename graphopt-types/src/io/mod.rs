@@ -1,0 +1,282 @@
+//! File formats: g2o text files ([`g2o`]).
+//!
+//! Readers never panic on bad input: every problem is a [`ReadError`] naming the file, the
+//! line, the offending token and what was expected. Writers use shortest round-trip float
+//! formatting (Rust's `Display` for `f64`, locale-free), and write atomically: a temporary file
+//! in the same folder, then a rename, so a failed write never destroys an existing file.
+
+pub mod g2o;
+
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use nalgebra::SMatrix;
+use thiserror::Error;
+
+/// What went wrong on one line of an input file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParseError {
+    /// 1-based line number.
+    pub line: usize,
+    /// 1-based column of the offending token (0 when the problem is the whole line).
+    pub column: usize,
+    /// The offending token (empty at the end of a line).
+    pub token: String,
+    /// What was expected there.
+    pub expected: String,
+}
+
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.token.is_empty() {
+            write!(
+                f,
+                "line {}: expected {}, found the end of the line",
+                self.line, self.expected
+            )
+        } else {
+            write!(
+                f,
+                "line {}, column {}: expected {}, found `{}`",
+                self.line, self.column, self.expected, self.token
+            )
+        }
+    }
+}
+
+/// Errors reading a file.
+#[derive(Debug, Error)]
+pub enum ReadError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A line could not be parsed.
+    #[error("{path}:{error}")]
+    Parse {
+        /// The file (or `<input>` for in-memory text).
+        path: PathBuf,
+        /// Where and what.
+        error: ParseError,
+    },
+}
+
+impl ReadError {
+    /// The parse error, if this is one.
+    pub fn parse_error(&self) -> Option<&ParseError> {
+        match self {
+            Self::Parse { error, .. } => Some(error),
+            Self::Io { .. } => None,
+        }
+    }
+}
+
+/// Errors writing a file.
+#[derive(Debug, Error)]
+pub enum WriteError {
+    /// The file could not be written; any existing file at that path is untouched.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// The whitespace-separated tokens of one line, with positions for error messages.
+pub struct Fields<'a> {
+    text: &'a str,
+    rest: &'a str,
+    line: usize,
+}
+
+impl<'a> Fields<'a> {
+    /// The tokens of `text`, which is line `line` of its file.
+    pub fn new(text: &'a str, line: usize) -> Self {
+        Self {
+            text,
+            rest: text,
+            line,
+        }
+    }
+
+    /// Line number.
+    pub fn line(&self) -> usize {
+        self.line
+    }
+
+    fn column_of(&self, tok: &str) -> usize {
+        tok.as_ptr() as usize - self.text.as_ptr() as usize + 1
+    }
+
+    /// An error at token `tok`.
+    pub fn error_at(&self, tok: &str, expected: impl Into<String>) -> ParseError {
+        ParseError {
+            line: self.line,
+            column: self.column_of(tok),
+            token: tok.to_string(),
+            expected: expected.into(),
+        }
+    }
+
+    /// An error about the whole line.
+    pub fn error_line(&self, expected: impl Into<String>) -> ParseError {
+        ParseError {
+            line: self.line,
+            column: 0,
+            token: String::new(),
+            expected: expected.into(),
+        }
+    }
+
+    /// The next token, if any.
+    pub fn next_token(&mut self) -> Option<&'a str> {
+        let s = self.rest.trim_start();
+        if s.is_empty() {
+            self.rest = s;
+            return None;
+        }
+        let end = s.find(char::is_whitespace).unwrap_or(s.len());
+        let (tok, rest) = s.split_at(end);
+        self.rest = rest;
+        Some(tok)
+    }
+
+    /// The next token, or an error naming what was expected.
+    pub fn token(&mut self, what: &str) -> Result<&'a str, ParseError> {
+        self.next_token()
+            .ok_or_else(|| self.error_line(what.to_string()))
+    }
+
+    /// The next token as a finite number.
+    pub fn f64(&mut self, what: &str) -> Result<f64, ParseError> {
+        let tok = self.token(&format!("a number ({what})"))?;
+        match tok.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(self.error_at(tok, format!("a finite number ({what})"))),
+            Err(_) => Err(self.error_at(tok, format!("a number ({what})"))),
+        }
+    }
+
+    /// The next token as an integer id.
+    pub fn id(&mut self, what: &str) -> Result<i64, ParseError> {
+        let tok = self.token(&format!("an integer id ({what})"))?;
+        tok.parse::<i64>()
+            .map_err(|_| self.error_at(tok, format!("an integer id ({what})")))
+    }
+
+    /// The next token as a non-negative count.
+    pub fn count(&mut self, what: &str) -> Result<usize, ParseError> {
+        let tok = self.token(&format!("a non-negative integer ({what})"))?;
+        tok.parse::<usize>()
+            .map_err(|_| self.error_at(tok, format!("a non-negative integer ({what})")))
+    }
+
+    /// `N` numbers.
+    pub fn array<const N: usize>(&mut self, what: &str) -> Result<[f64; N], ParseError> {
+        let mut out = [0.0; N];
+        for (i, v) in out.iter_mut().enumerate() {
+            *v = self.f64(&format!("{what} #{}", i + 1))?;
+        }
+        Ok(out)
+    }
+
+    /// A symmetric matrix given as its upper triangle, row-major (g2o's information format);
+    /// it must be positive semi-definite.
+    pub fn upper_triangle<const N: usize>(
+        &mut self,
+        what: &str,
+    ) -> Result<SMatrix<f64, N, N>, ParseError> {
+        let mut m = SMatrix::<f64, N, N>::zeros();
+        let first = self.rest.trim_start();
+        for i in 0..N {
+            for j in i..N {
+                let v = self.f64(&format!("{what} entry ({},{})", i + 1, j + 1))?;
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        if !is_psd(&m) {
+            let tok = first.split_whitespace().next().unwrap_or("");
+            return Err(self.error_at(tok, format!("a positive semi-definite {what} matrix")));
+        }
+        Ok(m)
+    }
+
+    /// Checks that the line has no tokens left.
+    pub fn finish(&mut self) -> Result<(), ParseError> {
+        match self.next_token() {
+            None => Ok(()),
+            Some(tok) => Err(self.error_at(tok, "the end of the line")),
+        }
+    }
+}
+
+/// Whether a symmetric matrix is positive semi-definite (to a relative tolerance).
+pub fn is_psd<const N: usize>(m: &SMatrix<f64, N, N>) -> bool {
+    let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if scale == 0.0 {
+        return true;
+    }
+    let eig = nalgebra::DMatrix::from_column_slice(N, N, m.as_slice()).symmetric_eigenvalues();
+    eig.iter().all(|&l| l >= -1e-9 * scale)
+}
+
+/// Writes the upper triangle of a symmetric matrix, row-major, space-separated.
+pub fn write_upper_triangle<const N: usize>(out: &mut String, m: &SMatrix<f64, N, N>) {
+    use std::fmt::Write;
+    for i in 0..N {
+        for j in i..N {
+            let _ = write!(out, " {}", m[(i, j)]);
+        }
+    }
+}
+
+/// Writes numbers, space-separated, each preceded by a space.
+pub fn write_numbers(out: &mut String, values: &[f64]) {
+    use std::fmt::Write;
+    for v in values {
+        let _ = write!(out, " {v}");
+    }
+}
+
+/// Writes `contents` to `path` atomically: a temporary file in the same folder, flushed and
+/// synced, then renamed over the target. On any failure the target is untouched.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
+    let err = |source| WriteError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| {
+        err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a file name",
+        ))
+    })?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(contents)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(e));
+    }
+    Ok(())
+}

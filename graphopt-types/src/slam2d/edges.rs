@@ -1,0 +1,181 @@
+//! 2D edges, with g2o's error definitions and analytic Jacobians.
+
+use graphopt_core::{Edge, VertexId};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+use super::{VertexPointXY, VertexSE2};
+use crate::se2::SE2;
+
+/// Relative pose between two poses (odometry, loop closure).
+///
+/// Error (g2o's `EdgeSE2`): `e = t2v(Z⁻¹ (Xᵢ⁻¹ Xⱼ))`, the angle normalized.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeSE2 {
+    /// The two poses `(i, j)`.
+    pub ids: (VertexId<VertexSE2>, VertexId<VertexSE2>),
+    /// Measured `Xᵢ⁻¹ Xⱼ`.
+    pub measurement: SE2,
+    /// Information matrix, tangent order `(x, y, θ)`.
+    pub information: Matrix3<f64>,
+    inv_measurement: SE2,
+}
+
+impl EdgeSE2 {
+    /// A relative-pose edge.
+    pub fn new(
+        i: VertexId<VertexSE2>,
+        j: VertexId<VertexSE2>,
+        measurement: SE2,
+        information: Matrix3<f64>,
+    ) -> Self {
+        Self {
+            ids: (i, j),
+            measurement,
+            information,
+            inv_measurement: measurement.inverse(),
+        }
+    }
+}
+
+impl Edge<3, 6> for EdgeSE2 {
+    type Vertices = (VertexSE2, VertexSE2);
+    fn vertices(&self) -> (VertexId<VertexSE2>, VertexId<VertexSE2>) {
+        self.ids
+    }
+    fn information(&self) -> &Matrix3<f64> {
+        &self.information
+    }
+    fn error(&self, (a, b): (&VertexSE2, &VertexSE2)) -> Vector3<f64> {
+        let rel = SE2 {
+            t: a.0.inverse_transform(&b.0.t),
+            theta: b.0.theta - a.0.theta,
+        };
+        self.inv_measurement.compose(&rel).to_vector()
+    }
+    fn linearize(
+        &self,
+        x: (&VertexSE2, &VertexSE2),
+    ) -> (Vector3<f64>, nalgebra::SMatrix<f64, 3, 6>) {
+        let (a, b) = x;
+        let (si, ci) = a.0.theta.sin_cos();
+        let dt = b.0.t - a.0.t;
+        #[rustfmt::skip]
+        let ji = Matrix3::new(
+            -ci, -si, -si * dt.x + ci * dt.y,
+             si, -ci, -ci * dt.x - si * dt.y,
+            0.0, 0.0, -1.0,
+        );
+        #[rustfmt::skip]
+        let jj = Matrix3::new(
+             ci, si, 0.0,
+            -si, ci, 0.0,
+            0.0, 0.0, 1.0,
+        );
+        let mut z = Matrix3::identity();
+        z.fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&self.inv_measurement.rotation());
+        let mut jac = nalgebra::SMatrix::<f64, 3, 6>::zeros();
+        jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(z * ji));
+        jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(z * jj));
+        (self.error(x), jac)
+    }
+}
+
+/// A landmark observed from a pose: `e = Xᵢ⁻¹ p − z` (g2o's `EdgeSE2PointXY`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeSE2PointXY {
+    /// The pose and the landmark.
+    pub ids: (VertexId<VertexSE2>, VertexId<VertexPointXY>),
+    /// Measured position of the landmark in the pose's frame.
+    pub measurement: Vector2<f64>,
+    /// Information matrix.
+    pub information: Matrix2<f64>,
+}
+
+impl EdgeSE2PointXY {
+    /// A pose-landmark edge.
+    pub fn new(
+        pose: VertexId<VertexSE2>,
+        point: VertexId<VertexPointXY>,
+        measurement: Vector2<f64>,
+        information: Matrix2<f64>,
+    ) -> Self {
+        Self {
+            ids: (pose, point),
+            measurement,
+            information,
+        }
+    }
+}
+
+impl Edge<2, 5> for EdgeSE2PointXY {
+    type Vertices = (VertexSE2, VertexPointXY);
+    fn vertices(&self) -> (VertexId<VertexSE2>, VertexId<VertexPointXY>) {
+        self.ids
+    }
+    fn information(&self) -> &Matrix2<f64> {
+        &self.information
+    }
+    fn error(&self, (a, p): (&VertexSE2, &VertexPointXY)) -> Vector2<f64> {
+        a.0.inverse_transform(&p.0) - self.measurement
+    }
+    fn linearize(
+        &self,
+        x: (&VertexSE2, &VertexPointXY),
+    ) -> (Vector2<f64>, nalgebra::SMatrix<f64, 2, 5>) {
+        let (a, p) = x;
+        let (s, c) = a.0.theta.sin_cos();
+        let d = p.0 - a.0.t;
+        let rt = Matrix2::new(c, s, -s, c);
+        // ∂(Rᵀ d)/∂θ = [−s c; −c −s] d
+        let dtheta = Vector2::new(-s * d.x + c * d.y, -c * d.x - s * d.y);
+        let mut jac = nalgebra::SMatrix::<f64, 2, 5>::zeros();
+        jac.fixed_view_mut::<2, 2>(0, 0).copy_from(&(-rt));
+        jac.fixed_view_mut::<2, 1>(0, 2).copy_from(&dtheta);
+        jac.fixed_view_mut::<2, 2>(0, 3).copy_from(&rt);
+        (self.error(x), jac)
+    }
+}
+
+/// A prior on a pose: `e = t2v(Z⁻¹ X)` (g2o's `EdgeSE2Prior`, tag `EDGE_PRIOR_SE2`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeSE2Prior {
+    /// The pose.
+    pub id: (VertexId<VertexSE2>,),
+    /// The prior mean.
+    pub measurement: SE2,
+    /// Information matrix.
+    pub information: Matrix3<f64>,
+    inv_measurement: SE2,
+}
+
+impl EdgeSE2Prior {
+    /// A pose prior.
+    pub fn new(id: VertexId<VertexSE2>, measurement: SE2, information: Matrix3<f64>) -> Self {
+        Self {
+            id: (id,),
+            measurement,
+            information,
+            inv_measurement: measurement.inverse(),
+        }
+    }
+}
+
+impl Edge<3, 3> for EdgeSE2Prior {
+    type Vertices = (VertexSE2,);
+    fn vertices(&self) -> (VertexId<VertexSE2>,) {
+        self.id
+    }
+    fn information(&self) -> &Matrix3<f64> {
+        &self.information
+    }
+    fn error(&self, (a,): (&VertexSE2,)) -> Vector3<f64> {
+        self.inv_measurement.compose(&a.0).to_vector()
+    }
+    fn linearize(&self, x: (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
+        let mut jac = Matrix3::identity();
+        jac.fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&self.inv_measurement.rotation());
+        (self.error(x), jac)
+    }
+}
