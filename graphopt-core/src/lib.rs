@@ -19,6 +19,8 @@
 extern crate self as graphopt_core;
 
 pub mod algorithm;
+pub mod autodiff;
+pub mod dual;
 pub mod edge;
 pub mod error;
 pub mod family;
@@ -30,6 +32,8 @@ pub mod system;
 pub mod vertex;
 
 pub use algorithm::{Algorithm, AlgorithmKind};
+pub use autodiff::{AutoDiffVertex, Lift, Measured, Real};
+pub use dual::Jet;
 pub use edge::{numeric_jacobian, numeric_jacobian_with, Edge, NUMERIC_STEP};
 pub use error::{GraphError, OptimizeError, SolverError};
 pub use graph::{Graph, Snapshot, VertexStores};
