@@ -97,8 +97,8 @@ pub trait Real:
     /// The angle wrapped to `[−π, π)`; the derivative passes through unchanged.
     fn normalize_angle(self) -> Self {
         let v = self.value();
-        let wrapped = (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
+        let wrapped =
+            (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
         self + (wrapped - v)
     }
 }
@@ -271,6 +271,11 @@ impl<const R: usize, const C: usize> Lift for SMatrix<f64, R, C> {
 /// use forward-mode autodiff. Implemented by `#[derive(Vertex)]` on scalar-generic structs.
 ///
 /// `oplus_lifted` must agree with [`Vertex::oplus`] for `T = f64`.
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` cannot be differentiated automatically: it does not implement `AutoDiffVertex`",
+    label = "not an autodiff vertex",
+    note = "derive it with `#[derive(Vertex)]` on a struct generic over its scalar (`struct V<T = f64>`), or give the edge `jacobian = \"numeric\"` or `jacobian = \"analytic\"`"
+)]
 pub trait AutoDiffVertex: Vertex + Lift {
     /// The estimate itself, seen as its `f64` lift (no copy).
     fn as_lifted(&self) -> &Self::Lifted<f64>;
