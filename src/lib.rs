@@ -1,1 +1,2 @@
 //! graphopt facade.
+pub use graphopt_derive::{Edge, Vertex};
