@@ -97,6 +97,9 @@ pub trait Real:
     /// The angle wrapped to `[−π, π)`; the derivative passes through unchanged.
     fn normalize_angle(self) -> Self {
         let v = self.value();
+        if (-std::f64::consts::PI..std::f64::consts::PI).contains(&v) {
+            return self;
+        }
         let wrapped =
             (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
         self + (wrapped - v)
