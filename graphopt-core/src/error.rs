@@ -22,11 +22,14 @@ pub enum GraphError {
 /// Errors of a linear solver.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SolverError {
-    /// The matrix is not positive definite (a pivot was not positive).
-    #[error("the system matrix is not positive definite (non-positive pivot at column {column})")]
+    /// The matrix is not (numerically) positive definite: a pivot was not positive, or was
+    /// tiny relative to the largest diagonal entry (a singular direction).
+    #[error(
+        "the system matrix is not positive definite (a pivot was zero, negative or negligible)"
+    )]
     NotPositiveDefinite {
-        /// Column (in the solver's ordering) where the factorization broke down.
-        column: usize,
+        /// Column (in the solver's ordering) where the factorization broke down, if known.
+        column: Option<usize>,
     },
     /// An iterative solver did not reach its tolerance.
     #[error("the iterative solver did not converge in {iterations} iterations (relative residual {residual:e})")]

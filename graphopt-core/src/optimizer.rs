@@ -61,8 +61,8 @@ pub struct Options {
     pub gradient_tolerance: f64,
     /// Stop when `‖Δx‖∞` is below this.
     pub step_tolerance: f64,
-    /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex (g2o's
-    /// command-line tool does the same) and report it in the summary.
+    /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex of the largest
+    /// dimension (as g2o's command-line tool does) and report it in the summary.
     pub fix_gauge: bool,
 }
 
@@ -184,10 +184,17 @@ impl Optimizer {
         }
         let mut gauge_fixed = None;
         if self.options.fix_gauge && !anchored.iter().any(|&a| a) {
-            if let Some(first) = graph.any_vertex(0) {
-                graph.set_fixed(first, true);
-                anchored[0] = true;
-                gauge_fixed = Some(first);
+            // The first vertex of the largest dimension (a pose, not a landmark).
+            let max_dim = (0..graph.num_vertices())
+                .map(|v| graph.vertex_dim(AnyVertexId(v as u32)))
+                .max();
+            let first = (0..graph.num_vertices())
+                .find(|&v| Some(graph.vertex_dim(AnyVertexId(v as u32))) == max_dim);
+            if let Some(first) = first {
+                let id = AnyVertexId(first as u32);
+                graph.set_fixed(id, true);
+                anchored[first] = true;
+                gauge_fixed = Some(id);
             }
         }
         for comp in graph.connected_components() {

@@ -24,6 +24,10 @@ use super::LinearSolver;
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
 
+/// A pivot below this fraction of the largest diagonal entry marks a singular direction:
+/// beyond a condition number of about 1e14 a double-precision step is meaningless.
+pub const PIVOT_TOLERANCE: f64 = 1e-14;
+
 /// How to choose between simplicial and supernodal factorization.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SupernodalChoice {
@@ -73,13 +77,24 @@ impl Factor {
         })
     }
 
-    fn factor(&mut self, a: SparseColMatRef<'_, usize, f64>) -> Result<(), SolverError> {
+    /// Factors `a`. A pivot at or below `epsilon` (including every negative one) is replaced by
+    /// infinity, which zeroes that direction; finding one afterwards means `a` is singular or
+    /// indefinite, reported as an error rather than a huge or NaN step.
+    fn factor(
+        &mut self,
+        a: SparseColMatRef<'_, usize, f64>,
+        epsilon: f64,
+    ) -> Result<(), SolverError> {
+        let regularization = LltRegularization {
+            dynamic_regularization_delta: f64::INFINITY,
+            dynamic_regularization_epsilon: epsilon,
+        };
         self.symbolic
             .factorize_numeric_llt(
                 &mut self.l_values,
                 a,
                 Side::Upper,
-                LltRegularization::default(),
+                regularization,
                 Par::Seq,
                 MemStack::new(&mut self.mem),
                 Default::default(),
@@ -87,9 +102,15 @@ impl Factor {
             .map(|_| ())
             .map_err(|e| match e {
                 faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                    SolverError::NotPositiveDefinite { column: index }
+                    SolverError::NotPositiveDefinite {
+                        column: Some(index),
+                    }
                 }
-            })
+            })?;
+        if self.l_values.iter().any(|v| !v.is_finite()) {
+            return Err(SolverError::NotPositiveDefinite { column: None });
+        }
+        Ok(())
     }
 
     fn solve(&mut self, rhs: &mut [f64]) {
@@ -208,19 +229,22 @@ impl LinearSolver for SparseCholesky {
         Ok(())
     }
 
-    fn factor(&mut self, _pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
+    fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
         self.factored = false;
+        let max_diag =
+            (0..pattern.dim()).fold(0.0f64, |m, j| m.max(values[pattern.diag_index(j)].abs()));
+        let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
         let sym = self.pattern.as_ref().ok_or(SolverError::NotFactored)?;
         let a = SparseColMatRef::new(sym.as_ref(), values);
         match self.chosen {
-            Some(c) => self.candidates[c].factor(a)?,
+            Some(c) => self.candidates[c].factor(a, epsilon)?,
             None => {
                 // First values: time every candidate, keep the fastest that succeeds.
                 let mut best: Option<(usize, f64)> = None;
                 let mut last_err = None;
                 for (i, f) in self.candidates.iter_mut().enumerate() {
                     let t = Instant::now();
-                    match f.factor(a) {
+                    match f.factor(a, epsilon) {
                         Ok(()) => {
                             let s = t.elapsed().as_secs_f64();
                             if best.is_none_or(|(_, b)| s < b) {

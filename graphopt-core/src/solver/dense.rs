@@ -38,16 +38,18 @@ impl LinearSolver for DenseCholesky {
     }
     fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
         let m = Self::densify(pattern, values);
+        let max_diag = m.diagonal().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let epsilon = super::cholesky::PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
         // nalgebra's Cholesky does not check for a positive pivot on every column: do it here.
         self.factor = None;
-        let chol = Cholesky::new(m).ok_or(SolverError::NotPositiveDefinite { column: 0 })?;
+        let chol = Cholesky::new(m).ok_or(SolverError::NotPositiveDefinite { column: None })?;
         if let Some(col) = chol
             .l_dirty()
             .diagonal()
             .iter()
-            .position(|d| !(*d > 0.0) || !d.is_finite())
+            .position(|d| !(d * d > epsilon) || !d.is_finite())
         {
-            return Err(SolverError::NotPositiveDefinite { column: col });
+            return Err(SolverError::NotPositiveDefinite { column: Some(col) });
         }
         self.factor = Some(chol);
         Ok(())

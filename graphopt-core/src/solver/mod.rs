@@ -10,7 +10,7 @@ mod cholesky;
 mod dense;
 mod pcg;
 
-pub use cholesky::{SparseCholesky, SupernodalChoice};
+pub use cholesky::{SparseCholesky, SupernodalChoice, PIVOT_TOLERANCE};
 pub use dense::DenseCholesky;
 pub use pcg::Pcg;
 

@@ -90,8 +90,8 @@ impl LinearSolver for Pcg {
                     block[r * d + c] = values[start + r];
                 }
             }
-            let inv =
-                invert_spd(&block, d).ok_or(SolverError::NotPositiveDefinite { column: s })?;
+            let inv = invert_spd(&block, d)
+                .ok_or(SolverError::NotPositiveDefinite { column: Some(s) })?;
             self.precond[self.precond_start[b]..self.precond_start[b] + d * d]
                 .copy_from_slice(&inv);
         }
@@ -122,7 +122,7 @@ impl LinearSolver for Pcg {
             self.pattern.sym_matvec(&self.values, &p, &mut q);
             let pq = dot(&p, &q);
             if !(pq > 0.0) {
-                return Err(SolverError::NotPositiveDefinite { column: 0 });
+                return Err(SolverError::NotPositiveDefinite { column: None });
             }
             let alpha = rz / pq;
             for i in 0..n {

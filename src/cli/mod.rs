@@ -1,0 +1,64 @@
+//! Command-line interface (clap).
+//!
+//! Exit codes: 0 success; 2 usage error; 3 the input could not be read or parsed; 4 the
+//! optimization failed (singular system, unanchored graph…); 5 an output could not be written.
+
+mod info;
+mod optimize;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code: the input could not be read or parsed.
+pub const EXIT_INPUT: i32 = 3;
+/// Exit code: the optimization failed.
+pub const EXIT_OPTIMIZE: i32 = 4;
+/// Exit code: an output file could not be written.
+pub const EXIT_OUTPUT: i32 = 5;
+
+#[derive(Parser)]
+#[command(
+    name = "graphopt",
+    version,
+    about = "Least-squares optimization on graphs (pose graphs, landmarks, bundle adjustment)",
+    after_help = "Exit codes: 0 ok, 2 usage, 3 bad input, 4 optimization failed, 5 cannot write output.\n\nStart with `graphopt optimize` (a built-in simulated world), then `graphopt optimize your.g2o -o out.g2o`."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Optimize a graph file (g2o), or a built-in simulated 2D world when no file is given.
+    #[command(
+        after_help = "Examples:\n  graphopt optimize\n  graphopt optimize input_M3500_g2o.g2o -i 20 -o out.g2o --stats stats.json\n  graphopt optimize sphere2500.g2o --algorithm dogleg --solver pcg"
+    )]
+    Optimize(optimize::Args),
+    /// Write a simulated world with noise (and optionally its ground truth).
+    #[command(subcommand)]
+    Simulate(simulate::Command),
+    /// Describe a graph file: counts by type, components, fixed vertices, initial chi2.
+    #[command(after_help = "Example:\n  graphopt info input_INTEL_g2o.g2o")]
+    Info(info::Args),
+}
+
+/// Runs the command line; returns the exit code.
+pub fn run() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Optimize(a) => optimize::run(a),
+        Command::Simulate(c) => simulate::run(c),
+        Command::Info(a) => info::run(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err((code, msg)) => {
+            eprintln!("error: {msg}");
+            code
+        }
+    }
+}
+
+/// A failure: exit code and message.
+pub type Failure = (i32, String);

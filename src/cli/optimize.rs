@@ -1,0 +1,217 @@
+//! `graphopt optimize`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use graphopt_core::{AlgorithmKind, Optimizer, Options, SolverKind, Summary};
+use graphopt_types::io::g2o::G2oGraph;
+use graphopt_types::io::write_atomic;
+use graphopt_types::sim::world2d::{World2d, World2dConfig};
+
+use super::{Failure, EXIT_INPUT, EXIT_OPTIMIZE, EXIT_OUTPUT};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Input graph (g2o). Without it, a simulated 2D world is optimized.
+    input: Option<PathBuf>,
+    /// Write the optimized graph here (g2o format).
+    #[arg(short = 'o', long)]
+    output: Option<PathBuf>,
+    /// Maximum number of iterations.
+    #[arg(short = 'i', long = "iterations", default_value_t = 100)]
+    max_iterations: usize,
+    /// Step policy: gn, lm or dogleg.
+    #[arg(long, default_value = "lm")]
+    algorithm: AlgorithmKind,
+    /// Linear solver: cholesky, dense or pcg.
+    #[arg(long, default_value = "cholesky")]
+    solver: SolverKind,
+    /// Hold these vertex ids (file ids) fixed, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    fix: Vec<i64>,
+    /// Threads for linearization (results do not depend on it). Default: all cores.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write statistics (chi2 per iteration, timings) as JSON here.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Stop when an accepted step decreases chi2 by less than this fraction.
+    #[arg(long, default_value_t = 1e-10)]
+    rel_tol: f64,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+pub fn run(args: Args) -> Result<(), Failure> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.threads {
+        pool = pool.num_threads(n.max(1));
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| (EXIT_OPTIMIZE, format!("cannot start threads: {e}")))?;
+    pool.install(|| run_inner(&args))
+}
+
+fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
+    match &args.input {
+        Some(path) => {
+            let t = Instant::now();
+            let g = G2oGraph::read(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+            if !args.quiet {
+                eprintln!(
+                    "read {}: {} vertices, {} edges in {:.3} s",
+                    path.display(),
+                    g.graph.num_vertices(),
+                    g.graph.num_edges(),
+                    t.elapsed().as_secs_f64()
+                );
+                for (tag, n) in &g.skipped {
+                    eprintln!("warning: skipped {n} line(s) with unknown tag {tag}");
+                }
+            }
+            Ok((g, path.display().to_string()))
+        }
+        None => {
+            let world = World2d::simulate(&World2dConfig::default(), 42);
+            if !args.quiet {
+                eprintln!(
+                    "no input file: optimizing a simulated 2D world ({} poses, {} odometry edges, {} loop closures; seed 42)",
+                    world.graph.graph.num_vertices(),
+                    world.odometry_edges,
+                    world.loop_closures
+                );
+            }
+            Ok((world.graph, "simulated-2d".into()))
+        }
+    }
+}
+
+fn run_inner(args: &Args) -> Result<(), Failure> {
+    let (mut g, name) = load(args)?;
+    for id in &args.fix {
+        let v = *g.by_id.get(id).ok_or_else(|| {
+            (
+                EXIT_INPUT,
+                format!("--fix {id}: no vertex with this id in {name}"),
+            )
+        })?;
+        g.graph.set_fixed(v, true);
+    }
+    // Gauge: as g2o, hold the pose (a vertex of the largest dimension) with the smallest id
+    // when nothing anchors the graph.
+    let has_prior = g.graph.edge_vertex_lists().any(|vs| vs.len() == 1);
+    if g.graph.num_fixed() == 0 && !has_prior {
+        let max_dim = g
+            .by_id
+            .values()
+            .map(|&v| g.graph.vertex_dim(v))
+            .max()
+            .unwrap_or(0);
+        let gauge = g
+            .by_id
+            .iter()
+            .filter(|(_, &v)| g.graph.vertex_dim(v) == max_dim)
+            .min_by_key(|(id, _)| **id);
+        if let Some((&id, &v)) = gauge {
+            g.graph.set_fixed(v, true);
+            if !args.quiet {
+                eprintln!("note: no vertex is fixed; fixing vertex {id} (the pose with the smallest id) to remove the gauge freedom");
+            }
+        }
+    }
+    let options = Options {
+        algorithm: args.algorithm,
+        solver: args.solver,
+        max_iterations: args.max_iterations,
+        relative_tolerance: args.rel_tol,
+        ..Options::default()
+    };
+    let quiet = args.quiet;
+    let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
+        if !quiet {
+            println!(
+                "iteration {:>4}  chi2 {:>20.6}  lambda {:>10.3e}  time {:>8.4} s{}",
+                s.iteration,
+                s.chi2,
+                s.lambda,
+                s.seconds,
+                if s.accepted { "" } else { "  (rejected)" }
+            );
+        }
+    });
+    let summary = optimizer
+        .optimize(&mut g.graph)
+        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
+    if !args.quiet {
+        println!(
+            "{}: {} after {} iterations: chi2 {:.6} -> {:.6} in {:.3} s ({} unknowns, {} + {})",
+            name,
+            summary.stop_reason,
+            summary.iterations,
+            summary.initial_chi2,
+            summary.final_chi2,
+            summary.seconds,
+            summary.unknowns,
+            summary.algorithm,
+            summary.solver
+        );
+    }
+    if let Some(path) = &args.stats {
+        let json = stats_json(&g, &summary);
+        write_atomic(
+            path,
+            serde_json::to_string_pretty(&json)
+                .expect("json")
+                .as_bytes(),
+        )
+        .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+    }
+    if let Some(path) = &args.output {
+        write_output(&g, path, args.quiet)?;
+    }
+    Ok(())
+}
+
+fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
+    let unwritten = g.write(path).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+    if unwritten > 0 && !quiet {
+        eprintln!("warning: {unwritten} edge(s) of types without a g2o tag were not written");
+    }
+    if !quiet {
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// The stats JSON read by `../shared/bench/py/run_graphopt.py`: keep these field names.
+fn stats_json(g: &G2oGraph, s: &Summary) -> serde_json::Value {
+    serde_json::json!({
+        "vertices": g.graph.num_vertices(),
+        "edges": g.graph.num_edges(),
+        "initial_chi2": s.initial_chi2,
+        "final_chi2": s.final_chi2,
+        "iterations": s.iterations,
+        "stop_reason": s.stop_reason.as_str(),
+        "seconds": s.seconds,
+        "algorithm": s.algorithm,
+        "solver": s.solver,
+        "unknowns": s.unknowns,
+        "threads": rayon::current_num_threads(),
+        "phase_seconds": {
+            "analyze": s.times.analyze,
+            "linearize": s.times.linearize,
+            "factor": s.times.factor,
+            "solve": s.times.solve,
+        },
+        "per_iteration": s.per_iteration.iter().map(|it| serde_json::json!({
+            "iteration": it.iteration,
+            "chi2": it.chi2,
+            "lambda": it.lambda,
+            "seconds": it.seconds,
+            "accepted": it.accepted,
+            "trials": it.trials,
+        })).collect::<Vec<_>>(),
+    })
+}
