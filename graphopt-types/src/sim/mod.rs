@@ -1,1 +1,5 @@
-//! Simulated worlds.
+//! Simulated worlds with ground truth, so the project needs no dataset of its own.
+//!
+//! Every simulator is deterministic for a given seed.
+
+pub mod world2d;
