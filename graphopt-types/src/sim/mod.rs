@@ -3,3 +3,4 @@
 //! Every simulator is deterministic for a given seed.
 
 pub mod world2d;
+pub mod world3d;
