@@ -27,6 +27,17 @@ pub struct ParseError {
     pub expected: String,
 }
 
+impl ParseError {
+    /// What was expected and what was found, without the position.
+    pub fn message(&self) -> String {
+        if self.token.is_empty() {
+            format!("expected {}, found the end of the line", self.expected)
+        } else {
+            format!("expected {}, found `{}`", self.expected, self.token)
+        }
+    }
+}
+
 impl fmt::Display for ParseError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.token.is_empty() {
@@ -49,15 +60,15 @@ impl fmt::Display for ParseError {
 #[derive(Debug, Error)]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The I/O error.
         source: std::io::Error,
     },
-    /// A line could not be parsed.
-    #[error("{path}:{error}")]
+    /// A line could not be parsed (shown as `file:line:column: message`, as compilers do).
+    #[error("{}:{}:{}: {}", path.display(), error.line, error.column.max(1), error.message())]
     Parse {
         /// The file (or `<input>` for in-memory text).
         path: PathBuf,
@@ -80,7 +91,7 @@ impl ReadError {
 #[derive(Debug, Error)]
 pub enum WriteError {
     /// The file could not be written; any existing file at that path is untouched.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
