@@ -33,23 +33,25 @@ fn datasets() -> PathBuf {
     }
 }
 
-/// The `initial.g2o` value printed by the reference script, if python3 and the script exist.
-fn live_reference(file: &Path) -> Option<f64> {
+/// The `SECTION.g2o` value (`initial` or `final`) printed by the reference script for `file`
+/// (scoring the estimate `estimate`, if given), if python3 and the script exist.
+fn live_reference(file: &Path, estimate: Option<&Path>, section: &str) -> Option<f64> {
     let script = workspace_root().join("../shared/bench/py/chi2_ref.py");
     if !script.exists() {
         return None;
     }
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg(file)
-        .output()
-        .ok()?;
+    let mut cmd = Command::new("python3");
+    cmd.arg(&script).arg(file);
+    if let Some(e) = estimate {
+        cmd.arg("--estimate").arg(e);
+    }
+    let out = cmd.output().ok()?;
     if !out.status.success() {
         return None;
     }
     let text = String::from_utf8(out.stdout).ok()?;
-    let initial = &text[text.find("\"initial\"")?..];
-    let rest = &initial[initial.find("\"g2o\":")? + 6..];
+    let part = &text[text.find(&format!("\"{section}\""))?..];
+    let rest = &part[part.find("\"g2o\":")? + 6..];
     let end = rest.find([',', '}'])?;
     rest[..end].trim().parse().ok()
 }
@@ -81,9 +83,12 @@ fn check(name: &str, reference: f64) {
         "{name}: initial chi2 {chi2} differs from the g2o reference {reference} by {:e} relative",
         relative(chi2, reference)
     );
-    match live_reference(&path) {
+    match live_reference(&path, None, "initial") {
         Some(live) => {
-            eprintln!("{name}: chi2_ref.py reports {live:.12e}");
+            eprintln!(
+                "{name}: chi2_ref.py reports {live:.12e} (relative difference {:.1e})",
+                relative(chi2, live)
+            );
             assert!(
                 relative(chi2, live) < 1e-9,
                 "{name}: {chi2} vs chi2_ref.py {live}"
@@ -122,6 +127,25 @@ fn check(name: &str, reference: f64) {
         "{name}: LM did not decrease chi2 substantially: {summary:?}"
     );
     assert!((g.graph.chi2() - summary.final_chi2).abs() <= 1e-9 * summary.final_chi2);
+    // The optimized estimate, scored independently by the reference script.
+    let out = std::env::temp_dir().join(format!("graphopt-se3-test-{}-{name}", std::process::id()));
+    g.write(&out).unwrap_or_else(|e| panic!("{e}"));
+    let live = live_reference(&path, Some(&out), "final");
+    let _ = std::fs::remove_file(&out);
+    match live {
+        Some(live) => {
+            eprintln!(
+                "{name}: chi2_ref.py scores the LM estimate {live:.12e} (relative difference {:.1e})",
+                relative(summary.final_chi2, live)
+            );
+            assert!(
+                relative(summary.final_chi2, live) < 1e-9,
+                "{name}: final chi2 {} vs chi2_ref.py {live}",
+                summary.final_chi2
+            );
+        }
+        None => eprintln!("{name}: chi2_ref.py not run on the estimate"),
+    }
 }
 
 #[test]
