@@ -13,6 +13,11 @@ use crate::solver::LinearSolver;
 use crate::structure::Structure;
 use crate::AnyVertexId;
 
+/// Lower clamp of a diagonal entry used as a damping scale (as Ceres).
+pub const MIN_SCALED_DIAGONAL: f64 = 1e-6;
+/// Upper clamp of a diagonal entry used as a damping scale (as Ceres).
+pub const MAX_SCALED_DIAGONAL: f64 = 1e32;
+
 /// Accumulated wall time of each phase, in seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PhaseTimes {
@@ -124,7 +129,25 @@ impl System {
         }
     }
 
-    /// Undoes [`set_lambda`](Self::set_lambda).
+    /// Sets the diagonal to `diag(H) + μ·clamp(diag(H))` (Marquardt's scaled damping), in
+    /// place. The clamp to `[1e-6, 1e32]` keeps a zero or huge diagonal entry damped sanely.
+    pub fn set_scaled_lambda(&mut self, mu: f64) {
+        for (k, &d) in self.diag.iter().enumerate() {
+            let v = self.diag_backup[k];
+            self.h[d] = v + mu * v.clamp(MIN_SCALED_DIAGONAL, MAX_SCALED_DIAGONAL);
+        }
+    }
+
+    /// `Σ dᵢ xᵢ²` for the scaled damping `d = clamp(diag(H))`: the damping's share of the
+    /// model decrease of a step `x`.
+    pub fn scaled_norm_squared(&self, x: &[f64]) -> f64 {
+        x.iter()
+            .zip(&self.diag_backup)
+            .map(|(x, v)| x * x * v.clamp(MIN_SCALED_DIAGONAL, MAX_SCALED_DIAGONAL))
+            .sum()
+    }
+
+    /// Undoes [`set_lambda`](Self::set_lambda) and [`set_scaled_lambda`](Self::set_scaled_lambda).
     pub fn restore_diagonal(&mut self) {
         self.set_lambda(0.0);
     }

@@ -12,8 +12,22 @@ use crate::graph::Graph;
 use crate::system::System;
 use crate::StopReason;
 
+/// How the damping enters the system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Damping {
+    /// `H + λI`, as g2o. `λ₀ = τ · max diag(H)`.
+    Identity,
+    /// `H + λ·diag(H)` (Marquardt's scaling, as Ceres), which makes the step invariant to the
+    /// scale of each unknown. `λ` is then relative: `λ₀ = τ · max diag(H) / max diag(H) = τ`
+    /// applied through each entry's own diagonal, i.e. the largest entry is damped by
+    /// `τ · max diag(H)` exactly as with [`Damping::Identity`].
+    Diagonal,
+}
+
 /// Levenberg-Marquardt.
 pub struct LevenbergMarquardt {
+    /// How the damping enters the system.
+    pub damping: Damping,
     /// Initial damping relative to the largest diagonal entry of `H` (g2o: `1e-5`).
     pub tau: f64,
     /// Damped solves tried per iteration before giving up (g2o: 10).
@@ -28,6 +42,7 @@ pub struct LevenbergMarquardt {
 impl Default for LevenbergMarquardt {
     fn default() -> Self {
         Self {
+            damping: Damping::Diagonal,
             tau: 1e-5,
             max_trials: 10,
             max_lambda: 1e32,
@@ -56,24 +71,32 @@ impl Algorithm for LevenbergMarquardt {
         chi2: f64,
     ) -> Result<StepOutcome, OptimizeError> {
         self.dx.resize(system.dim(), 0.0);
-        let mut lambda = match self.lambda {
-            Some(l) => l,
-            None => {
+        let mut lambda = match (self.lambda, self.damping) {
+            (Some(l), _) => l,
+            (None, Damping::Identity) => {
                 let m = system.max_diagonal();
                 self.tau * if m > 0.0 { m } else { 1.0 }
             }
+            (None, Damping::Diagonal) => self.tau,
         };
         let saved = graph.snapshot();
         let mut trials = 0;
         while trials < self.max_trials {
             trials += 1;
-            system.set_lambda(lambda);
+            match self.damping {
+                Damping::Identity => system.set_lambda(lambda),
+                Damping::Diagonal => system.set_scaled_lambda(lambda),
+            }
             let solved = system.solve(&mut self.dx);
             system.restore_diagonal();
             if solved.is_ok() {
                 system.apply(graph, &self.dx);
                 let new_chi2 = graph.chi2();
-                let predicted = lambda * dot(&self.dx, &self.dx) - dot(&self.dx, system.gradient());
+                let damped = match self.damping {
+                    Damping::Identity => dot(&self.dx, &self.dx),
+                    Damping::Diagonal => system.scaled_norm_squared(&self.dx),
+                };
+                let predicted = lambda * damped - dot(&self.dx, system.gradient());
                 let rho = (chi2 - new_chi2) / predicted;
                 if new_chi2.is_finite() && rho > 0.0 && predicted > 0.0 {
                     let alpha = (1.0 - (2.0 * rho - 1.0).powi(3)).min(2.0 / 3.0);

@@ -10,7 +10,7 @@ mod levenberg;
 
 pub use dogleg::Dogleg;
 pub use gauss_newton::GaussNewton;
-pub use levenberg::LevenbergMarquardt;
+pub use levenberg::{Damping, LevenbergMarquardt};
 
 use crate::error::OptimizeError;
 use crate::graph::Graph;
