@@ -38,7 +38,7 @@ pub use edge::{numeric_jacobian, numeric_jacobian_with, Edge, NUMERIC_STEP};
 pub use error::{GraphError, OptimizeError, SolverError};
 pub use graph::{Graph, Snapshot, VertexStores};
 pub use optimizer::{IterationStats, Optimizer, Options, StopReason, Summary};
-pub use solver::{DenseCholesky, LinearSolver, Pcg, SolverKind, SparseCholesky};
+pub use solver::{DenseCholesky, LinearSolver, Pcg, Schur, SchurInner, SolverKind, SparseCholesky};
 pub use structure::{BlockPattern, Structure};
 pub use system::{PhaseTimes, System};
 pub use vertex::{AnyVertexId, Vertex, VertexId, VertexSet};

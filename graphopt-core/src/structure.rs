@@ -59,6 +59,57 @@ pub struct BlockPattern {
 }
 
 impl BlockPattern {
+    /// The pattern with the given block sizes and, per block column `j`, the block rows
+    /// `i < j` it holds (any order, duplicates allowed; the diagonal is added).
+    pub fn from_block_adjacency(
+        block_dim: Vec<usize>,
+        mut adj: Vec<Vec<usize>>,
+    ) -> Result<Self, OptimizeError> {
+        let nb = block_dim.len();
+        let mut block_start = Vec::with_capacity(nb + 1);
+        block_start.push(0);
+        for &d in &block_dim {
+            block_start.push(block_start.last().unwrap() + d);
+        }
+        let mut block_col_ptr = Vec::with_capacity(nb + 1);
+        let mut block_row_idx = Vec::new();
+        block_col_ptr.push(0);
+        for (j, rows) in adj.iter_mut().enumerate() {
+            rows.push(j);
+            rows.sort_unstable();
+            rows.dedup();
+            block_row_idx.extend_from_slice(rows);
+            block_col_ptr.push(block_row_idx.len());
+        }
+        drop(adj);
+        let n = block_start[nb];
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for j in 0..nb {
+            let rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
+            for c in 0..block_dim[j] {
+                for &i in &rows[..rows.len() - 1] {
+                    row_idx.extend(block_start[i]..block_start[i] + block_dim[i]);
+                }
+                row_idx.extend(block_start[j]..=block_start[j] + c);
+                col_ptr.push(row_idx.len());
+            }
+        }
+        if row_idx.len() > u32::MAX as usize {
+            return Err(OptimizeError::TooLarge);
+        }
+        Ok(Self {
+            block_dim,
+            block_start,
+            block_col_ptr,
+            block_row_idx,
+            col_ptr,
+            row_idx,
+            num_kept_blocks: nb,
+        })
+    }
+
     /// Number of scalar unknowns.
     pub fn dim(&self) -> usize {
         *self.block_start.last().unwrap_or(&0)
@@ -142,14 +193,8 @@ impl Structure {
         if nb == 0 {
             return Err(OptimizeError::NothingToOptimize);
         }
-        let mut block_start = Vec::with_capacity(nb + 1);
-        block_start.push(0);
-        for &d in &block_dim {
-            block_start.push(block_start.last().unwrap() + d);
-        }
-
         // Block adjacency (upper), from every edge's free vertices.
-        let mut adj: Vec<Vec<usize>> = (0..nb).map(|j| vec![j]).collect();
+        let mut adj: Vec<Vec<usize>> = (0..nb).map(|_| Vec::new()).collect();
         for fam in &graph.families {
             for e in 0..fam.len() {
                 let vs = fam.edge_vertices(e);
@@ -164,44 +209,8 @@ impl Structure {
                 }
             }
         }
-        let mut block_col_ptr = Vec::with_capacity(nb + 1);
-        let mut block_row_idx = Vec::new();
-        block_col_ptr.push(0);
-        for rows in &mut adj {
-            rows.sort_unstable();
-            rows.dedup();
-            block_row_idx.extend_from_slice(rows);
-            block_col_ptr.push(block_row_idx.len());
-        }
-        drop(adj);
-
-        // Scalar pattern.
-        let n = block_start[nb];
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for j in 0..nb {
-            let rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
-            for c in 0..block_dim[j] {
-                for &i in &rows[..rows.len() - 1] {
-                    row_idx.extend(block_start[i]..block_start[i] + block_dim[i]);
-                }
-                row_idx.extend(block_start[j]..=block_start[j] + c);
-                col_ptr.push(row_idx.len());
-            }
-        }
-        if row_idx.len() > u32::MAX as usize {
-            return Err(OptimizeError::TooLarge);
-        }
-        let pattern = BlockPattern {
-            block_dim,
-            block_start,
-            block_col_ptr,
-            block_row_idx,
-            col_ptr,
-            row_idx,
-            num_kept_blocks,
-        };
+        let mut pattern = BlockPattern::from_block_adjacency(block_dim, adj)?;
+        pattern.num_kept_blocks = num_kept_blocks;
 
         let mut layouts = Vec::with_capacity(graph.families.len());
         for fam in &graph.families {

@@ -9,10 +9,12 @@
 mod cholesky;
 mod dense;
 mod pcg;
+mod schur;
 
 pub use cholesky::{SparseCholesky, SupernodalChoice, PIVOT_TOLERANCE};
 pub use dense::DenseCholesky;
 pub use pcg::Pcg;
+pub use schur::{Schur, SchurInner};
 
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
@@ -41,6 +43,9 @@ pub enum SolverKind {
     Dense,
     /// Conjugate gradients with a block-Jacobi preconditioner.
     Pcg,
+    /// Schur complement on the marginalized vertices, then sparse Cholesky of the reduced
+    /// system.
+    Schur,
 }
 
 impl SolverKind {
@@ -50,6 +55,7 @@ impl SolverKind {
             SolverKind::Cholesky => Box::new(SparseCholesky::default()),
             SolverKind::Dense => Box::new(DenseCholesky::default()),
             SolverKind::Pcg => Box::new(Pcg::default()),
+            SolverKind::Schur => Box::new(Schur::new(SchurInner::Cholesky)),
         }
     }
 }
@@ -61,8 +67,9 @@ impl std::str::FromStr for SolverKind {
             "cholesky" => Ok(Self::Cholesky),
             "dense" => Ok(Self::Dense),
             "pcg" => Ok(Self::Pcg),
+            "schur" => Ok(Self::Schur),
             other => Err(format!(
-                "unknown solver '{other}': expected cholesky, dense or pcg"
+                "unknown solver '{other}': expected cholesky, dense, pcg or schur"
             )),
         }
     }

@@ -1,0 +1,381 @@
+//! Schur complement on the marginalized vertices (landmarks, BA points).
+//!
+//! With the kept vertices `c` (cameras, poses) first and the marginalized ones `p` last,
+//!
+//! ```text
+//! H = [ Hcc  W ]      S = Hcc − W V⁻¹ Wᵀ           (reduced camera system)
+//!     [ Wᵀ   V ]      S x_c = r_c − W V⁻¹ r_p
+//!                     x_p = V⁻¹ (r_p − Wᵀ x_c)
+//! ```
+//!
+//! `V` must be block diagonal: no edge may join two marginalized vertices. `S` has a block
+//! entry for every pair of kept vertices that share a marginalized neighbour; its pattern and
+//! the map from `H`'s slots are built once in `analyze`. `S` is solved by an inner solver
+//! (sparse Cholesky, PCG or dense). LM damping applied to `H` reaches both `S` and `V`.
+
+use super::{LinearSolver, SolverKind};
+use crate::error::SolverError;
+use crate::structure::BlockPattern;
+
+/// The solver used for the reduced camera system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SchurInner {
+    /// Sparse Cholesky (faer).
+    Cholesky,
+    /// Block-Jacobi preconditioned conjugate gradients.
+    Pcg,
+    /// Dense Cholesky.
+    Dense,
+}
+
+/// One marginalized block and where its `W` blocks live.
+#[derive(Clone, Debug)]
+struct Point {
+    /// First scalar index of the point in `H`.
+    start: usize,
+    dim: usize,
+    /// Camera neighbours: (camera block, offset of the `W` block within each point column).
+    cameras: Vec<(usize, usize)>,
+    /// Offset of `V` (upper) within each point column.
+    v_base: usize,
+}
+
+/// Schur complement solver. Needs marginalized vertices (see `Graph::set_marginalized`);
+/// without any it simply delegates to the inner solver.
+pub struct Schur {
+    inner_kind: SchurInner,
+    inner: Box<dyn LinearSolver>,
+    h: BlockPattern,
+    s: BlockPattern,
+    points: Vec<Point>,
+    /// For each pair (a ≤ b) of cameras of each point, in point order then pair order: the
+    /// offset of block (a, b) of `S` within each column of block column b.
+    pair_base: Vec<usize>,
+    /// Position in `S`'s values of each value of `H`'s kept columns (a prefix of `H`).
+    hcc_to_s: Vec<usize>,
+    s_values: Vec<f64>,
+    /// V⁻¹ of every point, column-major, concatenated (dim² each).
+    v_inv: Vec<f64>,
+    /// Copy of the point columns of `H` (values after the kept prefix).
+    point_values: Vec<f64>,
+    n_kept: usize,
+    factored: bool,
+}
+
+impl Schur {
+    /// A Schur solver with the given inner solver for the reduced system.
+    pub fn new(inner: SchurInner) -> Self {
+        let kind = match inner {
+            SchurInner::Cholesky => SolverKind::Cholesky,
+            SchurInner::Pcg => SolverKind::Pcg,
+            SchurInner::Dense => SolverKind::Dense,
+        };
+        Self {
+            inner_kind: inner,
+            inner: kind.build(),
+            h: BlockPattern::default(),
+            s: BlockPattern::default(),
+            points: Vec::new(),
+            pair_base: Vec::new(),
+            hcc_to_s: Vec::new(),
+            s_values: Vec::new(),
+            v_inv: Vec::new(),
+            point_values: Vec::new(),
+            n_kept: 0,
+            factored: false,
+        }
+    }
+
+    /// The pattern of the reduced camera system (after `analyze`).
+    pub fn reduced_pattern(&self) -> &BlockPattern {
+        &self.s
+    }
+
+    /// The inner solver kind.
+    pub fn inner_kind(&self) -> SchurInner {
+        self.inner_kind
+    }
+}
+
+impl Default for Schur {
+    fn default() -> Self {
+        Self::new(SchurInner::Cholesky)
+    }
+}
+
+/// Inverse of a small SPD matrix given by its upper triangle in `H` layout.
+fn invert_block(
+    values: &[f64],
+    col_offsets: &[usize],
+    v_base: usize,
+    d: usize,
+    out: &mut [f64],
+) -> bool {
+    let mut m = [0.0f64; 64];
+    let mut full = if d <= 8 { None } else { Some(vec![0.0; d * d]) };
+    let buf: &mut [f64] = match full.as_mut() {
+        Some(f) => f,
+        None => &mut m[..d * d],
+    };
+    for c in 0..d {
+        for r in 0..=c {
+            let v = values[col_offsets[c] + v_base + r];
+            buf[c * d + r] = v;
+            buf[r * d + c] = v;
+        }
+    }
+    // In-place Cholesky then inverse via solves (d is tiny: 3 for points).
+    let mut l = buf.to_vec();
+    for j in 0..d {
+        let mut s = l[j * d + j];
+        for k in 0..j {
+            s -= l[k * d + j] * l[k * d + j];
+        }
+        if !(s > 0.0) || !s.is_finite() {
+            return false;
+        }
+        let ljj = s.sqrt();
+        l[j * d + j] = ljj;
+        for i in j + 1..d {
+            let mut s = l[j * d + i];
+            for k in 0..j {
+                s -= l[k * d + i] * l[k * d + j];
+            }
+            l[j * d + i] = s / ljj;
+        }
+    }
+    // l[k*d + i] holds L(i, k) for i >= k (column-major lower). Solve L Lᵀ X = I.
+    for col in 0..d {
+        let mut y = vec![0.0; d];
+        for i in 0..d {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for k in 0..i {
+                s -= l[k * d + i] * y[k];
+            }
+            y[i] = s / l[i * d + i];
+        }
+        for i in (0..d).rev() {
+            let mut s = y[i];
+            for k in i + 1..d {
+                s -= l[i * d + k] * y[k];
+            }
+            y[i] = s / l[i * d + i];
+        }
+        out[col * d..(col + 1) * d].copy_from_slice(&y);
+    }
+    true
+}
+
+impl LinearSolver for Schur {
+    fn name(&self) -> &str {
+        "schur"
+    }
+
+    fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {
+        self.h = pattern.clone();
+        let nk = pattern.num_kept_blocks;
+        let nb = pattern.num_blocks();
+        self.n_kept = pattern.block_start[nk];
+        // Points, and the camera adjacency they induce.
+        let mut adj: Vec<Vec<usize>> = (0..nk)
+            .map(|j| {
+                let rows =
+                    &pattern.block_row_idx[pattern.block_col_ptr[j]..pattern.block_col_ptr[j + 1]];
+                rows[..rows.len() - 1].to_vec()
+            })
+            .collect();
+        self.points.clear();
+        for j in nk..nb {
+            let rows =
+                &pattern.block_row_idx[pattern.block_col_ptr[j]..pattern.block_col_ptr[j + 1]];
+            let mut cameras = Vec::with_capacity(rows.len() - 1);
+            let mut base = 0;
+            for &i in &rows[..rows.len() - 1] {
+                if i >= nk {
+                    return Err(SolverError::Factorization(format!(
+                        "Schur complement: marginalized blocks {i} and {j} are connected by an edge; the marginalized part must be block diagonal"
+                    )));
+                }
+                cameras.push((i, base));
+                base += pattern.block_dim[i];
+            }
+            for (x, &(a, _)) in cameras.iter().enumerate() {
+                for &(b, _) in &cameras[x + 1..] {
+                    adj[b.max(a)].push(a.min(b));
+                }
+            }
+            self.points.push(Point {
+                start: pattern.block_start[j],
+                dim: pattern.block_dim[j],
+                cameras,
+                v_base: base,
+            });
+        }
+        let s = BlockPattern::from_block_adjacency(pattern.block_dim[..nk].to_vec(), adj)
+            .map_err(|e| SolverError::Factorization(e.to_string()))?;
+        // Slots of every camera pair of every point in S.
+        self.pair_base.clear();
+        for p in &self.points {
+            for (x, &(a, _)) in p.cameras.iter().enumerate() {
+                for &(b, _) in &p.cameras[x..] {
+                    self.pair_base
+                        .push(s.block_base(a.min(b), a.max(b)).expect("pair in S pattern"));
+                }
+            }
+        }
+        // Map H's kept prefix to S.
+        self.hcc_to_s = vec![0; pattern.col_ptr[self.n_kept]];
+        for j in 0..nk {
+            let rows =
+                &pattern.block_row_idx[pattern.block_col_ptr[j]..pattern.block_col_ptr[j + 1]];
+            for &i in rows {
+                let hb = pattern.block_base(i, j).expect("in H");
+                let sb = s.block_base(i, j).expect("H pattern within S");
+                for c in 0..pattern.block_dim[j] {
+                    let col = pattern.block_start[j] + c;
+                    let len = if i == j { c + 1 } else { pattern.block_dim[i] };
+                    for r in 0..len {
+                        self.hcc_to_s[pattern.col_ptr[col] + hb + r] = s.col_ptr[col] + sb + r;
+                    }
+                }
+            }
+        }
+        self.s_values = vec![0.0; s.nnz()];
+        self.v_inv = vec![0.0; self.points.iter().map(|p| p.dim * p.dim).sum()];
+        self.inner.analyze(&s)?;
+        self.s = s;
+        self.factored = false;
+        Ok(())
+    }
+
+    fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
+        self.factored = false;
+        let prefix = pattern.col_ptr[self.n_kept];
+        self.s_values.iter_mut().for_each(|v| *v = 0.0);
+        for (k, &pos) in self.hcc_to_s.iter().enumerate() {
+            self.s_values[pos] = values[k];
+        }
+        self.point_values.clear();
+        self.point_values.extend_from_slice(&values[prefix..]);
+        let mut vinv_off = 0;
+        let mut pair = 0;
+        let mut t = Vec::new();
+        let mut cols = Vec::new();
+        for p in &self.points {
+            let d = p.dim;
+            cols.clear();
+            cols.extend((0..d).map(|c| pattern.col_ptr[p.start + c]));
+            let vinv = &mut self.v_inv[vinv_off..vinv_off + d * d];
+            if !invert_block(values, &cols, p.v_base, d, vinv) {
+                return Err(SolverError::NotPositiveDefinite {
+                    column: Some(p.start),
+                });
+            }
+            // T_a = W_a V⁻¹ for every camera a (d_a × d, row-major per camera).
+            t.clear();
+            let mut t_off = Vec::with_capacity(p.cameras.len());
+            for &(a, wb) in &p.cameras {
+                let da = pattern.block_dim[a];
+                t_off.push(t.len());
+                for r in 0..da {
+                    for c in 0..d {
+                        let mut acc = 0.0;
+                        for k in 0..d {
+                            acc += values[cols[k] + wb + r] * vinv[c * d + k];
+                        }
+                        t.push(acc);
+                    }
+                }
+            }
+            // S_ab −= T_a W_bᵀ for a ≤ b (by position; block order decides the stored side).
+            for (x, &(a, _)) in p.cameras.iter().enumerate() {
+                for (y, &(b, wb_b)) in p.cameras.iter().enumerate().skip(x) {
+                    let base = self.pair_base[pair];
+                    pair += 1;
+                    let (da, db) = (pattern.block_dim[a], pattern.block_dim[b]);
+                    // Cameras are listed in increasing block order, so a ≤ b here.
+                    debug_assert!(a <= b);
+                    let ta = &t[t_off[x]..t_off[x] + da * d];
+                    let _ = y;
+                    let bstart = self.s.block_start[b];
+                    for cb in 0..db {
+                        let start = self.s.col_ptr[bstart + cb] + base;
+                        let rmax = if a == b { cb + 1 } else { da };
+                        // W_b[cb, k] = values[cols[k] + wb_b + cb]
+                        for ra in 0..rmax {
+                            let mut acc = 0.0;
+                            for k in 0..d {
+                                acc += ta[ra * d + k] * values[cols[k] + wb_b + cb];
+                            }
+                            self.s_values[start + ra] -= acc;
+                        }
+                    }
+                }
+            }
+            vinv_off += d * d;
+        }
+        self.inner.factor(&self.s, &self.s_values)?;
+        self.factored = true;
+        Ok(())
+    }
+
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+        if !self.factored {
+            return Err(SolverError::NotFactored);
+        }
+        let h = &self.h;
+        let prefix = h.col_ptr[self.n_kept];
+        let val = |k: usize| self.point_values[k - prefix];
+        // r_c −= W V⁻¹ r_p
+        let mut vinv_off = 0;
+        let mut z = vec![0.0; 8];
+        for p in &self.points {
+            let d = p.dim;
+            z.resize(d, 0.0);
+            let vinv = &self.v_inv[vinv_off..vinv_off + d * d];
+            for i in 0..d {
+                z[i] = (0..d).map(|k| vinv[k * d + i] * rhs[p.start + k]).sum();
+            }
+            for &(a, wb) in &p.cameras {
+                let (sa, da) = (h.block_start[a], h.block_dim[a]);
+                for r in 0..da {
+                    let mut acc = 0.0;
+                    for k in 0..d {
+                        acc += val(h.col_ptr[p.start + k] + wb + r) * z[k];
+                    }
+                    rhs[sa + r] -= acc;
+                }
+            }
+            vinv_off += d * d;
+        }
+        let (xc, xp) = rhs.split_at_mut(self.n_kept);
+        self.inner.solve(xc)?;
+        // x_p = V⁻¹ (r_p − Wᵀ x_c)
+        let mut vinv_off = 0;
+        for p in &self.points {
+            let d = p.dim;
+            z.resize(d, 0.0);
+            let off = p.start - self.n_kept;
+            for k in 0..d {
+                let mut acc = xp[off + k];
+                for &(a, wb) in &p.cameras {
+                    let (sa, da) = (h.block_start[a], h.block_dim[a]);
+                    for r in 0..da {
+                        acc -= val(h.col_ptr[p.start + k] + wb + r) * xc[r + sa];
+                    }
+                }
+                z[k] = acc;
+            }
+            let vinv = &self.v_inv[vinv_off..vinv_off + d * d];
+            for i in 0..d {
+                xp[off + i] = (0..d).map(|k| vinv[k * d + i] * z[k]).sum();
+            }
+            vinv_off += d * d;
+        }
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolverError::NonFinite)
+        }
+    }
+}

@@ -1,0 +1,150 @@
+//! The Schur complement solver equals the full sparse Cholesky on problems with landmarks.
+
+use graphopt::core::solver::{Schur, SchurInner};
+use graphopt::core::{Graph, LinearSolver, Optimizer, Options, SolverKind, SparseCholesky, System};
+use graphopt::types::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2, SE2};
+use nalgebra::{Matrix2, Matrix3, Vector2};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+/// Poses along a curve observing landmarks scattered around it, with noisy initial guesses.
+fn landmark_world(poses: usize, landmarks: usize, seed: u64, marginalize: bool) -> Graph {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut g = Graph::new();
+    let truth: Vec<SE2> = (0..poses)
+        .map(|i| SE2::new(i as f64, (i as f64 * 0.3).sin(), 0.1 * i as f64))
+        .collect();
+    let ids: Vec<_> = truth
+        .iter()
+        .map(|t| {
+            g.add_vertex(VertexSE2(SE2::new(
+                t.t.x + rng.gen_range(-0.1..0.1),
+                t.t.y + rng.gen_range(-0.1..0.1),
+                t.theta + rng.gen_range(-0.05..0.05),
+            )))
+        })
+        .collect();
+    g.set_fixed(ids[0], true);
+    for i in 1..poses {
+        let z = truth[i - 1].inverse() * truth[i];
+        g.add_edge(EdgeSE2::new(
+            ids[i - 1],
+            ids[i],
+            z,
+            Matrix3::identity() * 50.0,
+        ))
+        .unwrap();
+    }
+    for _ in 0..landmarks {
+        let p = Vector2::new(rng.gen_range(0.0..poses as f64), rng.gen_range(-3.0..3.0));
+        let l = g.add_vertex(VertexPointXY(
+            p + Vector2::new(rng.gen_range(-0.2..0.2), rng.gen_range(-0.2..0.2)),
+        ));
+        if marginalize {
+            g.set_marginalized(l, true);
+        }
+        let mut seen = 0;
+        for (i, t) in truth.iter().enumerate() {
+            if (t.t - p).norm() < 3.0 || (seen < 2 && i + 2 >= poses) {
+                let z = t.inverse_transform(&p);
+                g.add_edge(EdgeSE2PointXY::new(
+                    ids[i],
+                    l,
+                    z,
+                    Matrix2::identity() * 20.0,
+                ))
+                .unwrap();
+                seen += 1;
+            }
+        }
+    }
+    g
+}
+
+fn solve_with(g: &mut Graph, solver: Box<dyn LinearSolver>, lambda: f64) -> Vec<f64> {
+    let mut sys = System::new(g, solver).unwrap();
+    sys.build(g);
+    sys.set_lambda(lambda);
+    let mut dx = vec![0.0; sys.dim()];
+    sys.solve(&mut dx).unwrap();
+    dx
+}
+
+#[test]
+fn schur_step_equals_full_cholesky_step() {
+    for (seed, lambda) in [(1, 0.0), (2, 1e-3), (3, 10.0)] {
+        let mut g = landmark_world(15, 25, seed, true);
+        let full = solve_with(&mut g, Box::new(SparseCholesky::default()), lambda);
+        let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for inner in [SchurInner::Cholesky, SchurInner::Dense, SchurInner::Pcg] {
+            let schur = solve_with(&mut g, Box::new(Schur::new(inner)), lambda);
+            let tol = if inner == SchurInner::Pcg { 1e-6 } else { 1e-9 };
+            for (a, b) in full.iter().zip(&schur) {
+                assert!(
+                    (a - b).abs() <= tol * scale,
+                    "{inner:?} λ={lambda}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn schur_reduced_system_is_the_camera_block() {
+    let g = landmark_world(10, 12, 4, true);
+    let sys = System::new(&g, Box::new(Schur::default())).unwrap();
+    let p = &sys.structure().pattern;
+    assert_eq!(p.num_kept_blocks, 9); // 10 poses, the first fixed
+    let mut schur = Schur::default();
+    schur.analyze(p).unwrap();
+    assert_eq!(schur.reduced_pattern().dim(), 27);
+}
+
+#[test]
+fn optimizing_with_schur_matches_cholesky() {
+    let mut a = landmark_world(30, 40, 5, true);
+    let mut b = landmark_world(30, 40, 5, true);
+    let sa = Optimizer::new(Options::default()).optimize(&mut a).unwrap();
+    let sb = Optimizer::new(Options {
+        solver: SolverKind::Schur,
+        ..Options::default()
+    })
+    .optimize(&mut b)
+    .unwrap();
+    assert!(
+        (sa.final_chi2 - sb.final_chi2).abs() <= 1e-9 * sa.final_chi2.max(1e-12),
+        "{} vs {}",
+        sa.final_chi2,
+        sb.final_chi2
+    );
+    assert!(sb.final_chi2 < 1e-6 * sb.initial_chi2);
+}
+
+#[test]
+fn schur_rejects_connected_marginalized_vertices() {
+    let mut g = Graph::new();
+    let a = g.add_vertex(VertexSE2::new(0.0, 0.0, 0.0));
+    let b = g.add_vertex(VertexSE2::new(1.0, 0.0, 0.0));
+    g.set_fixed(a, true);
+    g.add_edge(EdgeSE2::new(
+        a,
+        b,
+        SE2::new(1.0, 0.0, 0.0),
+        Matrix3::identity(),
+    ))
+    .unwrap();
+    let c = g.add_vertex(VertexSE2::new(2.0, 0.0, 0.0));
+    g.add_edge(EdgeSE2::new(
+        b,
+        c,
+        SE2::new(1.0, 0.0, 0.0),
+        Matrix3::identity(),
+    ))
+    .unwrap();
+    g.set_marginalized(b, true);
+    g.set_marginalized(c, true);
+    let err = System::new(&g, Box::new(Schur::default()))
+        .err()
+        .expect("must refuse");
+    assert!(err.to_string().contains("block diagonal"), "{err}");
+}
