@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use graphopt_types::sim::world2d::{World2d, World2dConfig};
+use graphopt_types::sim::world3d::{self, Grid3dConfig, Sphere3dConfig};
 
 use super::{Failure, EXIT_OUTPUT};
 
@@ -14,6 +15,42 @@ pub enum Command {
     )]
     #[command(name = "2d")]
     TwoD(TwoD),
+    /// A 3D pose graph (SE3:QUAT): poses on a sphere (as sphere2500) or on a 3D grid.
+    #[command(
+        after_help = "Examples:\n  graphopt simulate 3d -o sphere.g2o --ground-truth truth.g2o\n  graphopt simulate 3d --world grid --size 10 -o grid.g2o"
+    )]
+    #[command(name = "3d")]
+    ThreeD(ThreeD),
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum World3dKind {
+    /// Rings of poses on a sphere, each ring linked to the previous one.
+    Sphere,
+    /// A boustrophedon path through a cubic lattice, linked to lattice neighbours.
+    Grid,
+}
+
+#[derive(clap::Args)]
+pub struct ThreeD {
+    /// Which world.
+    #[arg(long, value_enum, default_value = "sphere")]
+    world: World3dKind,
+    /// Sphere: number of rings (and poses per ring).
+    #[arg(long, default_value_t = 50)]
+    rings: usize,
+    /// Grid: cells along each axis.
+    #[arg(long, default_value_t = 8)]
+    size: usize,
+    /// Random seed (the same seed gives the same world).
+    #[arg(long, default_value_t = 42)]
+    seed: u64,
+    /// Output file (g2o).
+    #[arg(short = 'o', long, default_value = "simulated-3d.g2o")]
+    output: PathBuf,
+    /// Also write the true poses here (g2o vertices only).
+    #[arg(long)]
+    ground_truth: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -37,6 +74,44 @@ pub struct TwoD {
 
 pub fn run(cmd: Command) -> Result<(), Failure> {
     match cmd {
+        Command::ThreeD(a) => {
+            let world = match a.world {
+                World3dKind::Sphere => world3d::sphere(
+                    &Sphere3dConfig {
+                        rings: a.rings.max(2),
+                        poses_per_ring: a.rings.max(2),
+                        ..Default::default()
+                    },
+                    a.seed,
+                ),
+                World3dKind::Grid => world3d::grid(
+                    &Grid3dConfig {
+                        size: [a.size.max(1); 3],
+                        ..Default::default()
+                    },
+                    a.seed,
+                ),
+            };
+            world
+                .graph
+                .write(&a.output)
+                .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+            eprintln!(
+                "wrote {}: {} poses, {} odometry edges, {} loop closures",
+                a.output.display(),
+                world.graph.graph.num_vertices(),
+                world.odometry_edges,
+                world.loop_closures
+            );
+            if let Some(gt) = a.ground_truth {
+                world
+                    .ground_truth_graph()
+                    .write(&gt)
+                    .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+                eprintln!("wrote {}", gt.display());
+            }
+            Ok(())
+        }
         Command::TwoD(a) => {
             let config = World2dConfig {
                 poses: a.poses,
