@@ -5,6 +5,7 @@
 //! Uses M3500 from `${GRAPHOPT_DATASETS:-../shared/datasets}/input_M3500_g2o.g2o` when present,
 //! a simulated chain of relative poses otherwise. Run with
 //! `cargo bench --bench jacobians -- --quick`.
+#![allow(missing_docs)] // criterion_group! emits an undocumented fn
 
 #[path = "../tests/support/ad_slam2d.rs"]
 mod ad_slam2d;

@@ -59,13 +59,17 @@ pub struct AdEdgeSE2 {
 }
 
 impl AdEdgeSE2 {
+    /// `Z⁻¹ (Xᵢ⁻¹ Xⱼ)` with the constant `Z` kept in `f64`: mixing `T` with `f64` costs half
+    /// of a jet-by-jet product.
     fn residual<T: Real>(&self, a: &AdPose<T>, b: &AdPose<T>) -> SVector<T, 3> {
-        let rel = between(a, b);
-        let rel = AdPose {
-            t: Vector2::new(rel.x, rel.y),
-            theta: rel.z,
-        };
-        between(&self.z.lift::<T>(), &rel)
+        let t = rot_t(a.theta) * (b.t - a.t);
+        let (s, c) = self.z.theta.sin_cos();
+        let (dx, dy) = (t.x - self.z.t.x, t.y - self.z.t.y);
+        SVector::<T, 3>::new(
+            dx * c + dy * s,
+            dy * c - dx * s,
+            (b.theta - a.theta - self.z.theta).normalize_angle(),
+        )
     }
 }
 
@@ -100,6 +104,7 @@ pub struct AdEdgeSE2Prior {
 }
 
 impl AdEdgeSE2Prior {
+    /// Written with the generic helper on the lifted measurement (all-jet arithmetic).
     fn residual<T: Real>(&self, a: &AdPose<T>) -> SVector<T, 3> {
         between(&self.z.lift::<T>(), a)
     }
