@@ -85,7 +85,8 @@ impl Default for Options {
 pub struct IterationStats {
     /// 1-based iteration number.
     pub iteration: usize,
-    /// chi2 after the iteration.
+    /// The objective after the iteration: chi2, or with robust kernels the robust cost
+    /// `Σ ρ(eᵀ Ω e)` (see [`Summary::final_robust_chi2`]).
     pub chi2: f64,
     /// LM damping, dogleg radius, 0 for GN.
     pub lambda: f64,
@@ -100,10 +101,18 @@ pub struct IterationStats {
 /// What an optimization run did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Summary {
-    /// chi2 at the initial estimate.
+    /// chi2 at the initial estimate: `Σ eᵀ Ω e`, as g2o reports it, whatever robust kernels
+    /// are set.
     pub initial_chi2: f64,
-    /// chi2 at the final estimate.
+    /// chi2 at the final estimate: `Σ eᵀ Ω e`, as g2o reports it, whatever robust kernels are
+    /// set.
     pub final_chi2: f64,
+    /// The objective minimized, at the initial estimate: the robust cost `Σ ρ(eᵀ Ω e)`
+    /// ([`crate::robust`]); equal to `initial_chi2` without robust kernels.
+    pub initial_robust_chi2: f64,
+    /// The objective minimized, at the final estimate; equal to `final_chi2` without robust
+    /// kernels. Convergence tests and step acceptance use this one.
+    pub final_robust_chi2: f64,
     /// Iterations run.
     pub iterations: usize,
     /// Why it stopped.
@@ -122,6 +131,8 @@ pub struct Summary {
     pub solver: String,
     /// Name of the algorithm.
     pub algorithm: String,
+    /// What the linear solver chose (see [`LinearSolver::details`]).
+    pub solver_details: String,
 }
 
 type Observer = Box<dyn FnMut(&IterationStats) + Send>;
@@ -225,7 +236,9 @@ impl Optimizer {
         let solver_name = solver.name().to_string();
         let mut system = System::new(graph, solver)?;
         let mut chi2 = system.build(graph);
-        let initial_chi2 = chi2;
+        let initial_robust_chi2 = chi2;
+        let robust = graph.has_robust_kernels();
+        let initial_chi2 = if robust { graph.plain_chi2() } else { chi2 };
         if !chi2.is_finite() {
             return Err(OptimizeError::NonFiniteInitial(chi2));
         }
@@ -282,9 +295,12 @@ impl Optimizer {
             }
         }
         let times = system.times;
+        let solver_details = system.solver().details();
         Ok(Summary {
             initial_chi2,
-            final_chi2: chi2,
+            final_chi2: if robust { graph.plain_chi2() } else { chi2 },
+            initial_robust_chi2,
+            final_robust_chi2: chi2,
             iterations: it,
             stop_reason,
             seconds: start.elapsed().as_secs_f64(),
@@ -294,6 +310,7 @@ impl Optimizer {
             unknowns: system.dim(),
             solver: solver_name,
             algorithm: self.algorithm.name().to_string(),
+            solver_details,
         })
     }
 }

@@ -41,6 +41,9 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+    /// Also draw the graph before and after optimizing, as an SVG picture (see `graphopt plot`).
+    #[arg(long, value_name = "SVG")]
+    plot: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -58,7 +61,7 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
     match &args.input {
         Some(path) => {
             let t = Instant::now();
-            let g = G2oGraph::read(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+            let g = super::progress::read_graph(path)?;
             if !args.quiet {
                 eprintln!(
                     "read {}: {} vertices, {} edges in {:.3} s",
@@ -128,6 +131,11 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         relative_tolerance: args.rel_tol,
         ..Options::default()
     };
+    // --plot: the initial estimate, kept before optimizing.
+    let plot_before = args
+        .plot
+        .as_ref()
+        .map(|_| super::plot::MapView::new(&g, super::plot::Projection::Xy));
     let quiet = args.quiet;
     let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
         if !quiet {
@@ -171,6 +179,13 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
     if let Some(path) = &args.output {
         write_output(&g, path, args.quiet)?;
     }
+    if let (Some(path), Some(before)) = (&args.plot, &plot_before) {
+        let after = super::plot::MapView::new(&g, super::plot::Projection::Xy);
+        super::plot::write_map(path, &after, Some(before), &name)?;
+        if !args.quiet {
+            eprintln!("wrote {}", path.display());
+        }
+    }
     Ok(())
 }
 
@@ -197,6 +212,7 @@ fn stats_json(g: &G2oGraph, s: &Summary) -> serde_json::Value {
         "seconds": s.seconds,
         "algorithm": s.algorithm,
         "solver": s.solver,
+        "solver_details": s.solver_details,
         "unknowns": s.unknowns,
         "threads": rayon::current_num_threads(),
         "phase_seconds": {

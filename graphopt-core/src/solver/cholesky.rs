@@ -269,6 +269,16 @@ impl LinearSolver for SparseCholesky {
         Ok(())
     }
 
+    fn details(&self) -> String {
+        match (self.is_supernodal(), self.factor_nnz()) {
+            (Some(sn), Some(nnz)) => format!(
+                "{} LLT, block-AMD ordering, nnz(L) = {nnz}",
+                if sn { "supernodal" } else { "simplicial" }
+            ),
+            _ => String::from("not factored yet"),
+        }
+    }
+
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
         if !self.factored {
             return Err(SolverError::NotFactored);

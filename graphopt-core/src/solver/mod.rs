@@ -30,6 +30,11 @@ pub trait LinearSolver: Send {
     fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError>;
     /// Called for every new set of values of the matrix (upper triangle, in pattern order).
     fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError>;
+    /// A one-line description of what the solver chose (ordering, factorization kind, fill),
+    /// for reports; empty by default.
+    fn details(&self) -> String {
+        String::new()
+    }
     /// Overwrites `rhs` with the solution of `H x = rhs` for the last factored values.
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError>;
 }

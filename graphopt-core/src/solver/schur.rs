@@ -171,6 +171,16 @@ impl LinearSolver for Schur {
         "schur"
     }
 
+    fn details(&self) -> String {
+        format!(
+            "{} marginalized blocks eliminated; reduced system of {} unknowns: {} {}",
+            self.points.len(),
+            self.s.dim(),
+            self.inner.name(),
+            self.inner.details()
+        )
+    }
+
     fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {
         self.h = pattern.clone();
         let nk = pattern.num_kept_blocks;
