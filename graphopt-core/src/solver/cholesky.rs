@@ -28,11 +28,20 @@ use crate::structure::BlockPattern;
 /// beyond a condition number of about 1e14 a double-precision step is meaningless.
 pub const PIVOT_TOLERANCE: f64 = 1e-14;
 
+/// Average number of entries per column of `L` above which the supernodal factorization is
+/// used ([`SupernodalChoice::ByFill`]). From the measurements in `../shared/PERF-NOTES.md`:
+/// Intel (9 per column) is faster simplicial; M3500 (18), parking-garage (42), sphere2500 (107)
+/// and the BA reduced systems are faster supernodal.
+pub const SUPERNODAL_FILL_PER_COLUMN: f64 = 14.0;
+
 /// How to choose between simplicial and supernodal factorization.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SupernodalChoice {
-    /// Analyze both; time one factorization of each on the first values; keep the faster.
+    /// Simplicial symbolic analysis first; if `L` has more than
+    /// [`SUPERNODAL_FILL_PER_COLUMN`] entries per column, supernodal instead.
     #[default]
+    ByFill,
+    /// Analyze both; time one factorization of each on the first values; keep the faster.
     Measure,
     /// faer's own heuristic.
     FaerAuto,
@@ -211,6 +220,19 @@ impl LinearSolver for SparseCholesky {
         );
         let (perm, inv) = block_amd(pattern)?;
         let thresholds: &[SupernodalThreshold] = match self.choice {
+            SupernodalChoice::ByFill => {
+                let simplicial = Factor::new(sym.as_ref(), &perm, &inv, SupernodalThreshold::FORCE_SIMPLICIAL)?;
+                let fill = simplicial.symbolic.len_val() as f64 / n.max(1) as f64;
+                self.candidates = vec![if fill > SUPERNODAL_FILL_PER_COLUMN {
+                    Factor::new(sym.as_ref(), &perm, &inv, SupernodalThreshold::FORCE_SUPERNODAL)?
+                } else {
+                    simplicial
+                }];
+                self.chosen = Some(0);
+                self.pattern = Some(sym);
+                self.factored = false;
+                return Ok(());
+            }
             SupernodalChoice::Measure => &[
                 SupernodalThreshold::FORCE_SIMPLICIAL,
                 SupernodalThreshold::FORCE_SUPERNODAL,

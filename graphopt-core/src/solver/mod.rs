@@ -11,7 +11,7 @@ mod dense;
 mod pcg;
 mod schur;
 
-pub use cholesky::{SparseCholesky, SupernodalChoice, PIVOT_TOLERANCE};
+pub use cholesky::{SparseCholesky, SupernodalChoice, PIVOT_TOLERANCE, SUPERNODAL_FILL_PER_COLUMN};
 pub use dense::DenseCholesky;
 pub use pcg::Pcg;
 pub use schur::{Schur, SchurInner};
