@@ -6,13 +6,16 @@
 //! - [`se3`], [`slam3d`]: 3D poses (quaternion and exponential charts) and points
 //!   (`VERTEX_SE3:QUAT`, `EDGE_SE3:QUAT`, `VERTEX_TRACKXYZ`, `VERTEX_SE3:EXPMAP`, …);
 //! - [`manifold`]: `⊟`, the inverse of each vertex's `⊞`; [`testing`]: property suites;
-//! - [`io`]: the g2o text format;
+//! - [`sba`]: bundle adjustment (`EDGE_PROJECT_XYZ2UV:EXPMAP`, `EDGE_PROJECT_XYZ2UVU:EXPMAP`,
+//!   `PARAMS_CAMERAPARAMETERS`, and the BAL camera model);
+//! - [`io`]: the g2o text format and BAL files ([`io::bal`]);
 //! - [`sim`]: simulated worlds with ground truth, so the project carries no datasets.
 //!
 //! Conventions (left or right update, tangent order) are documented on each type.
 
 pub mod io;
 pub mod manifold;
+pub mod sba;
 pub mod se2;
 pub mod se3;
 pub mod sim;
@@ -20,8 +23,12 @@ pub mod slam2d;
 pub mod slam3d;
 pub mod testing;
 
+pub use io::bal::{looks_like_bal, BalProblem};
 pub use io::g2o::{G2oGraph, Tags};
 pub use manifold::Manifold;
+pub use sba::{
+    CameraParameters, EdgeBalProjection, EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU, VertexBalCamera,
+};
 pub use se2::SE2;
 pub use se3::SE3;
 pub use slam2d::{EdgeSE2, EdgeSE2PointXY, EdgeSE2Prior, VertexPointXY, VertexSE2};
@@ -44,6 +51,9 @@ pub fn register_g2o_tags(tags: &mut Tags) {
         .edge::<EdgeSE3Prior, 6, 6>()
         .edge::<EdgeSE3PointXYZ, 3, 9>()
         .edge::<EdgePointXYZ, 3, 6>()
-        .edge::<EdgeSE3Expmap, 6, 12>();
+        .edge::<EdgeSE3Expmap, 6, 12>()
+        .edge::<EdgeProjectXYZ2UV, 2, 9>()
+        .edge::<EdgeProjectXYZ2UVU, 3, 9>();
     slam3d::register_params(tags);
+    sba::register_params(tags);
 }

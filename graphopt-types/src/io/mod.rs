@@ -1,10 +1,11 @@
-//! File formats: g2o text files ([`g2o`]).
+//! File formats: g2o text files ([`g2o`]) and BAL bundle-adjustment problems ([`bal`]).
 //!
 //! Readers never panic on bad input: every problem is a [`ReadError`] naming the file, the
 //! line, the offending token and what was expected. Writers use shortest round-trip float
 //! formatting (Rust's `Display` for `f64`, locale-free), and write atomically: a temporary file
 //! in the same folder, then a rename, so a failed write never destroys an existing file.
 
+pub mod bal;
 pub mod g2o;
 
 use std::fmt;

@@ -2,5 +2,6 @@
 //!
 //! Every simulator is deterministic for a given seed.
 
+pub mod ba;
 pub mod world2d;
 pub mod world3d;

@@ -1,0 +1,270 @@
+//! The camera model of the BAL ("Bundle Adjustment in the Large") datasets.
+//!
+//! A camera has 9 parameters, in the file's order: the Rodrigues rotation vector `r` (3), the
+//! translation `t` (3), the focal length `f`, and the radial distortion `k₁`, `k₂`. A world
+//! point `X` maps to
+//!
+//! ```text
+//! P = R(r) X + t,   p = −(Px, Py) / Pz,   ρ = 1 + k₁‖p‖² + k₂‖p‖⁴,   π = f ρ p,
+//! ```
+//!
+//! with `R(r) = Exp(r)` (angle `‖r‖` about `r/‖r‖`). The camera looks down its −z axis: a
+//! point is in front of it when `Pz < 0`.
+
+use graphopt_core::{Edge, Vertex, VertexId};
+use nalgebra::{ArrayStorage, Matrix2, Matrix2x3, Matrix3, SMatrix, Vector2, Vector3};
+
+use crate::manifold::Manifold;
+use crate::se3::{skew, so3_exp, so3_log, SMALL_ANGLE};
+use crate::slam3d::VertexPointXYZ;
+
+/// The rotation matrix `Exp(r) = I + (sin θ/θ)[r]× + ((1 − cos θ)/θ²)[r]×²`, `θ = ‖r‖`
+/// (Rodrigues' formula; Taylor series below `θ = 10⁻²`).
+pub fn rodrigues(r: &Vector3<f64>) -> Matrix3<f64> {
+    let theta2 = r.norm_squared();
+    let theta = theta2.sqrt();
+    let (a, b) = if theta < SMALL_ANGLE {
+        let t4 = theta2 * theta2;
+        (
+            1.0 - theta2 / 6.0 + t4 / 120.0,
+            0.5 - theta2 / 24.0 + t4 / 720.0,
+        )
+    } else {
+        let (s, c) = theta.sin_cos();
+        (s / theta, (1.0 - c) / theta2)
+    };
+    let w = skew(r);
+    Matrix3::identity() + w * a + w * w * b
+}
+
+/// A BAL camera (see the module docs), with its rotation matrix cached.
+///
+/// Tangent (9, in the parameter order): `δ = [δω (3), δt (3), δf, δk₁, δk₂]`. Update:
+/// **left-multiplicative on the rotation**, `R ← Exp(δω) · R` (the stored Rodrigues vector
+/// becomes `Log(Exp(δω) Exp(r))`, of norm at most π), additive on `t`, `f`, `k₁`, `k₂`.
+/// The left update makes `∂P/∂δω = −[R X]×` exact and cheap, with no derivative through the
+/// Rodrigues formula, and never meets its singularity at `‖r‖ = 2π`. Ceres' BAL example adds
+/// `δ` to `r` instead; both have the same minimizers.
+///
+/// `⊟`: `[Log(R R₀ᵀ), t − t₀, f − f₀, k₁ − k₁₀, k₂ − k₂₀]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VertexBalCamera {
+    r: Vector3<f64>,
+    t: Vector3<f64>,
+    f: f64,
+    k1: f64,
+    k2: f64,
+    rot: Matrix3<f64>,
+}
+
+impl Default for VertexBalCamera {
+    /// The identity pose, unit focal length, no distortion.
+    fn default() -> Self {
+        Self::new(Vector3::zeros(), Vector3::zeros(), 1.0, 0.0, 0.0)
+    }
+}
+
+impl VertexBalCamera {
+    /// A camera with Rodrigues rotation `r`, translation `t`, focal length `f` and radial
+    /// distortion `k1`, `k2`.
+    pub fn new(r: Vector3<f64>, t: Vector3<f64>, f: f64, k1: f64, k2: f64) -> Self {
+        Self {
+            r,
+            t,
+            f,
+            k1,
+            k2,
+            rot: rodrigues(&r),
+        }
+    }
+
+    /// A camera from its 9 parameters in BAL order `r[3] t[3] f k1 k2`.
+    pub fn from_params(p: &[f64; 9]) -> Self {
+        Self::new(
+            Vector3::new(p[0], p[1], p[2]),
+            Vector3::new(p[3], p[4], p[5]),
+            p[6],
+            p[7],
+            p[8],
+        )
+    }
+
+    /// The 9 parameters in BAL order `r[3] t[3] f k1 k2`.
+    pub fn params(&self) -> [f64; 9] {
+        [
+            self.r.x, self.r.y, self.r.z, self.t.x, self.t.y, self.t.z, self.f, self.k1, self.k2,
+        ]
+    }
+
+    /// The Rodrigues rotation vector `r`.
+    pub fn rotation_vector(&self) -> Vector3<f64> {
+        self.r
+    }
+
+    /// The rotation matrix `R(r)`.
+    pub fn rotation_matrix(&self) -> &Matrix3<f64> {
+        &self.rot
+    }
+
+    /// The translation `t`.
+    pub fn translation(&self) -> Vector3<f64> {
+        self.t
+    }
+
+    /// The focal length `f`.
+    pub fn focal_length(&self) -> f64 {
+        self.f
+    }
+
+    /// The radial distortion coefficients `(k₁, k₂)`.
+    pub fn distortion(&self) -> (f64, f64) {
+        (self.k1, self.k2)
+    }
+
+    /// The camera centre in world coordinates, `−Rᵀ t`.
+    pub fn center(&self) -> Vector3<f64> {
+        -(self.rot.transpose() * self.t)
+    }
+
+    /// The point in camera coordinates, `P = R X + t` (in front of the camera iff `Pz < 0`).
+    pub fn to_camera(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.rot * x + self.t
+    }
+
+    /// The predicted pixel `f ρ(p) p` of a world point.
+    pub fn project(&self, x: &Vector3<f64>) -> Vector2<f64> {
+        let pc = self.to_camera(x);
+        let p = Vector2::new(-pc.x / pc.z, -pc.y / pc.z);
+        let r2 = p.norm_squared();
+        p * (self.f * (1.0 + r2 * (self.k1 + self.k2 * r2)))
+    }
+}
+
+impl Vertex for VertexBalCamera {
+    const DIM: usize = 9;
+    fn oplus(&mut self, d: &[f64]) {
+        let dw = Vector3::new(d[0], d[1], d[2]);
+        if dw != Vector3::zeros() {
+            let q = so3_exp(&dw) * so3_exp(&self.r);
+            self.r = so3_log(&q);
+            self.rot = rodrigues(&self.r);
+        }
+        self.t += Vector3::new(d[3], d[4], d[5]);
+        self.f += d[6];
+        self.k1 += d[7];
+        self.k2 += d[8];
+    }
+}
+
+impl Manifold for VertexBalCamera {
+    fn ominus(&self, base: &Self) -> Vec<f64> {
+        let dq = so3_exp(&self.r) * so3_exp(&base.r).inverse();
+        let dw = so3_log(&dq);
+        let dt = self.t - base.t;
+        vec![
+            dw.x,
+            dw.y,
+            dw.z,
+            dt.x,
+            dt.y,
+            dt.z,
+            self.f - base.f,
+            self.k1 - base.k1,
+            self.k2 - base.k2,
+        ]
+    }
+}
+
+/// The 2×2 identity: the information of every BAL observation.
+const UNIT_INFORMATION: Matrix2<f64> =
+    SMatrix::from_array_storage(ArrayStorage([[1.0, 0.0], [0.0, 1.0]]));
+
+/// One BAL observation: the pixel `z` at which camera `c` sees point `X`.
+///
+/// Error `e = f ρ(p) p − z` (predicted minus observed, as BAL and Ceres), information `I₂`,
+/// so `chi2 = Σ ‖e‖²`. Vertices `(camera, point)`; Jacobian columns
+/// `[δω, δt, δf, δk₁, δk₂ | δX]` (2 × 12), analytic:
+///
+/// ```text
+/// ∂π/∂p = f (ρ I + 2(k₁ + 2k₂‖p‖²) p pᵀ),   ∂p/∂P = (1/Pz) [[−1, 0, −px], [0, −1, −py]],
+/// M = ∂π/∂P,   ∂e/∂δω = −M [R X]×,   ∂e/∂δt = M,   ∂e/∂X = M R,
+/// ∂e/∂f = ρ p,   ∂e/∂k₁ = f ‖p‖² p,   ∂e/∂k₂ = f ‖p‖⁴ p.
+/// ```
+///
+/// A point behind the camera (`Pz ≥ 0`) is projected all the same (as BAL's reference chi2);
+/// at `Pz = 0` the error is not finite.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeBalProjection {
+    /// The camera and the point.
+    pub ids: (VertexId<VertexBalCamera>, VertexId<VertexPointXYZ>),
+    /// The observed pixel `z`.
+    pub measurement: Vector2<f64>,
+}
+
+impl EdgeBalProjection {
+    /// The observation of point `point` by camera `camera` at pixel `measurement`.
+    pub fn new(
+        camera: VertexId<VertexBalCamera>,
+        point: VertexId<VertexPointXYZ>,
+        measurement: Vector2<f64>,
+    ) -> Self {
+        Self {
+            ids: (camera, point),
+            measurement,
+        }
+    }
+}
+
+impl Edge<2, 12> for EdgeBalProjection {
+    type Vertices = (VertexBalCamera, VertexPointXYZ);
+    fn vertices(&self) -> (VertexId<VertexBalCamera>, VertexId<VertexPointXYZ>) {
+        self.ids
+    }
+    fn information(&self) -> &Matrix2<f64> {
+        &UNIT_INFORMATION
+    }
+    fn error(&self, (c, x): (&VertexBalCamera, &VertexPointXYZ)) -> Vector2<f64> {
+        c.project(&x.0) - self.measurement
+    }
+    fn linearize(
+        &self,
+        (c, x): (&VertexBalCamera, &VertexPointXYZ),
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 12>) {
+        let rx = c.rot * x.0;
+        let pc = rx + c.t;
+        let iz = 1.0 / pc.z;
+        let px = -pc.x * iz;
+        let py = -pc.y * iz;
+        let r2 = px * px + py * py;
+        let rho = 1.0 + r2 * (c.k1 + c.k2 * r2);
+        let frho = c.f * rho;
+        let e = Vector2::new(frho * px, frho * py) - self.measurement;
+
+        // ∂π/∂p = f ρ I + g p pᵀ
+        let g = 2.0 * c.f * (c.k1 + 2.0 * c.k2 * r2);
+        let a00 = frho + g * px * px;
+        let a01 = g * px * py;
+        let a11 = frho + g * py * py;
+        // M = ∂π/∂p · ∂p/∂P
+        let m = Matrix2x3::new(
+            -a00 * iz,
+            -a01 * iz,
+            -(a00 * px + a01 * py) * iz,
+            -a01 * iz,
+            -a11 * iz,
+            -(a01 * px + a11 * py) * iz,
+        );
+        let mut jac = SMatrix::<f64, 2, 12>::zeros();
+        jac.fixed_view_mut::<2, 3>(0, 0)
+            .copy_from(&(m * (-skew(&rx))));
+        jac.fixed_view_mut::<2, 3>(0, 3).copy_from(&m);
+        jac[(0, 6)] = rho * px;
+        jac[(1, 6)] = rho * py;
+        jac[(0, 7)] = c.f * r2 * px;
+        jac[(1, 7)] = c.f * r2 * py;
+        jac[(0, 8)] = c.f * r2 * r2 * px;
+        jac[(1, 8)] = c.f * r2 * r2 * py;
+        jac.fixed_view_mut::<2, 3>(0, 9).copy_from(&(m * c.rot));
+        (e, jac)
+    }
+}
