@@ -1,6 +1,7 @@
 //! The core engine from a user's point of view: known answers, gauge handling, solvers,
 //! thread-count independence, and the shared datasets when they are present.
 
+use graphopt::core::solver::SupernodalChoice;
 use graphopt::core::{
     AlgorithmKind, DenseCholesky, Edge, Graph, OptimizeError, Optimizer, Options, Pcg, SolverError,
     SolverKind, SparseCholesky, System, Vertex, VertexId,
@@ -66,7 +67,16 @@ fn lecture_example_singular_until_first_node_fixed() {
         sys.solve(&mut dx),
         Err(SolverError::NotPositiveDefinite { .. })
     ));
-    // Dense Cholesky agrees that it is singular.
+    // So does the supernodal factorization, and dense Cholesky.
+    for choice in [
+        SupernodalChoice::Supernodal,
+        SupernodalChoice::Simplicial,
+        SupernodalChoice::Measure,
+    ] {
+        let mut sys = System::new(&g, Box::new(SparseCholesky::new(choice))).unwrap();
+        sys.build(&mut g);
+        assert!(sys.solve(&mut dx).is_err(), "{choice:?}");
+    }
     let mut sys = System::new(&g, Box::new(DenseCholesky::default())).unwrap();
     sys.build(&mut g);
     assert!(sys.solve(&mut dx).is_err());

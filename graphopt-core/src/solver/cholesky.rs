@@ -55,6 +55,31 @@ struct Factor {
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
+    /// Position of every diagonal entry of `L` in `l_values`: a replaced (infinite) or NaN
+    /// pivot always shows there, so checking them is enough.
+    diag: Vec<usize>,
+}
+
+/// Positions of the diagonal of `L` in its value array.
+fn diagonal_positions(symbolic: &SymbolicCholesky<usize>) -> Vec<usize> {
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(s) => {
+            // Lower CSC with sorted rows: the diagonal is the first entry of each column.
+            s.col_ptr()[..s.ncols()].to_vec()
+        }
+        SymbolicCholeskyRaw::Supernodal(s) => {
+            let mut out = Vec::with_capacity(s.ncols());
+            for k in 0..s.n_supernodes() {
+                let (begin, end) = (s.supernode_begin()[k], s.supernode_end()[k]);
+                let width = end - begin;
+                let below = s.col_ptr_for_row_idx()[k + 1] - s.col_ptr_for_row_idx()[k];
+                let nrows = width + below;
+                let base = s.col_ptr_for_val()[k];
+                out.extend((0..width).map(|c| base + c * nrows + c));
+            }
+            out
+        }
+    }
 }
 
 impl Factor {
@@ -79,10 +104,12 @@ impl Factor {
         let mem = MemBuffer::try_new(req)
             .map_err(|_| SolverError::Factorization("out of memory".into()))?;
         let l_values = vec![0.0; symbolic.len_val()];
+        let diag = diagonal_positions(&symbolic);
         Ok(Self {
             symbolic,
             l_values,
             mem,
+            diag,
         })
     }
 
@@ -116,7 +143,7 @@ impl Factor {
                     }
                 }
             })?;
-        if self.l_values.iter().any(|v| !v.is_finite()) {
+        if self.diag.iter().any(|&d| !self.l_values[d].is_finite()) {
             return Err(SolverError::NotPositiveDefinite { column: None });
         }
         Ok(())
@@ -221,10 +248,20 @@ impl LinearSolver for SparseCholesky {
         let (perm, inv) = block_amd(pattern)?;
         let thresholds: &[SupernodalThreshold] = match self.choice {
             SupernodalChoice::ByFill => {
-                let simplicial = Factor::new(sym.as_ref(), &perm, &inv, SupernodalThreshold::FORCE_SIMPLICIAL)?;
+                let simplicial = Factor::new(
+                    sym.as_ref(),
+                    &perm,
+                    &inv,
+                    SupernodalThreshold::FORCE_SIMPLICIAL,
+                )?;
                 let fill = simplicial.symbolic.len_val() as f64 / n.max(1) as f64;
                 self.candidates = vec![if fill > SUPERNODAL_FILL_PER_COLUMN {
-                    Factor::new(sym.as_ref(), &perm, &inv, SupernodalThreshold::FORCE_SUPERNODAL)?
+                    Factor::new(
+                        sym.as_ref(),
+                        &perm,
+                        &inv,
+                        SupernodalThreshold::FORCE_SUPERNODAL,
+                    )?
                 } else {
                     simplicial
                 }];
