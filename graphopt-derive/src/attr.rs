@@ -129,6 +129,24 @@ fn unknown_key(meta: &ParseNestedMeta, attr: &str, known: &[&'static str]) -> sy
     )
 }
 
+/// Records an unknown key and consumes its value (`= value` or `(...)`), so that the keys
+/// after it are still parsed and checked.
+fn skip_unknown(
+    cx: &Ctxt,
+    meta: &ParseNestedMeta,
+    attr: &str,
+    known: &[&'static str],
+) -> syn::Result<()> {
+    cx.syn_error(unknown_key(meta, attr, known));
+    if meta.input.peek(Token![=]) {
+        meta.value()?.parse::<syn::Expr>()?;
+    } else if meta.input.peek(syn::token::Paren) {
+        let _content;
+        syn::parenthesized!(_content in meta.input);
+    }
+    Ok(())
+}
+
 fn set_once<T>(cx: &Ctxt, slot: &mut Option<T>, value: T, meta: &ParseNestedMeta, key: &str) {
     if slot.is_some() {
         cx.error(meta.path.span(), format!("duplicate attribute key `{key}`"));
@@ -149,7 +167,7 @@ pub fn vertex_attrs(cx: &Ctxt, attrs: &[Attribute]) -> VertexAttrs {
                 let v: Path = meta.value()?.parse()?;
                 set_once(cx, &mut out.oplus, v, &meta, OPLUS);
             } else {
-                return Err(unknown_key(&meta, VERTEX, VERTEX_KEYS));
+                skip_unknown(cx, &meta, VERTEX, VERTEX_KEYS)?;
             }
             Ok(())
         });
@@ -198,7 +216,7 @@ pub fn edge_attrs(cx: &Ctxt, attrs: &[Attribute]) -> EdgeAttrs {
                 };
                 set_once(cx, &mut out.jacobian, (mode, s.span()), &meta, JACOBIAN);
             } else {
-                return Err(unknown_key(&meta, EDGE, EDGE_KEYS));
+                skip_unknown(cx, &meta, EDGE, EDGE_KEYS)?;
             }
             Ok(())
         });
@@ -221,7 +239,8 @@ pub fn field_roles(cx: &Ctxt, attrs: &[Attribute]) -> Vec<(FieldRole, Span)> {
             } else if meta.path.is_ident(INFORMATION) {
                 FieldRole::Information
             } else {
-                return Err(unknown_key(&meta, EDGE, FIELD_KEYS));
+                cx.unknown_field_key();
+                return skip_unknown(cx, &meta, EDGE, FIELD_KEYS);
             };
             out.push((role, meta.path.span()));
             Ok(())

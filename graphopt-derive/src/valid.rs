@@ -18,12 +18,18 @@ pub const MAX_VERTICES: usize = 6;
 #[derive(Default)]
 pub struct Ctxt {
     errors: RefCell<Vec<syn::Error>>,
+    unknown_field_key: std::cell::Cell<bool>,
 }
 
 impl Ctxt {
     /// Records an error at `span`.
     pub fn error(&self, span: Span, msg: impl std::fmt::Display) {
         self.errors.borrow_mut().push(syn::Error::new(span, msg));
+    }
+    /// Notes that a field attribute had an unknown key: a "missing field" error would then
+    /// only repeat it.
+    pub fn unknown_field_key(&self) {
+        self.unknown_field_key.set(true);
     }
     /// Records a parse error.
     pub fn syn_error(&self, e: syn::Error) {
@@ -188,6 +194,7 @@ fn role_field<'a>(
         })
         .collect();
     match with.as_slice() {
+        [] if cx.unknown_field_key.get() => None,
         [] => {
             cx.error(
                 e.input.ident.span(),

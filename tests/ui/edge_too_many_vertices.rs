@@ -1,0 +1,33 @@
+#![allow(unused_imports, dead_code)]
+use graphopt_core::nalgebra::{Matrix1, Matrix2, Matrix3, SVector};
+use graphopt_core::{Real, VertexId};
+use graphopt_derive::{Edge, Vertex};
+
+#[derive(Clone, Debug, Vertex)]
+#[vertex(dim = 1, oplus = add)]
+struct X<T = f64> {
+    v: T,
+}
+
+fn add<T: Real>(x: &mut X<T>, d: &[T]) {
+    x.v += d[0];
+}
+
+#[derive(Clone, Edge)]
+#[edge(vertices(X, X, X, X, X, X, X), dim = 1, error = Self::residual)]
+struct Seven {
+    #[edge(ids)]
+    ids: (VertexId<X>,),
+    #[edge(measurement)]
+    z: f64,
+    #[edge(information)]
+    info: Matrix1<f64>,
+}
+
+impl Seven {
+    fn residual<T: Real>(&self, a: &X<T>) -> SVector<T, 1> {
+        SVector::<T, 1>::new(a.v - self.z)
+    }
+}
+
+fn main() {}

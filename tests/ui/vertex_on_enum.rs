@@ -1,0 +1,22 @@
+#![allow(unused_imports, dead_code)]
+use graphopt_core::nalgebra::{Matrix1, Matrix2, Matrix3, SVector};
+use graphopt_core::{Real, VertexId};
+use graphopt_derive::{Edge, Vertex};
+
+#[derive(Clone, Debug, Vertex)]
+#[vertex(dim = 1, oplus = add)]
+struct X<T = f64> {
+    v: T,
+}
+
+fn add<T: Real>(x: &mut X<T>, d: &[T]) {
+    x.v += d[0];
+}
+
+#[derive(Clone, Vertex)]
+#[vertex(dim = 1, oplus = add)]
+enum NotAStruct {
+    A(f64),
+}
+
+fn main() {}
