@@ -4,18 +4,25 @@
 //! information matrix is a fixed-size nalgebra matrix on the stack. Accumulation is
 //! `H_kl += J_kᵀ Ω J_l` and `b_k += J_kᵀ Ω e` into the slots the [`Structure`] computed.
 //!
+//! With a robust kernel ([`crate::robust`]) on an edge, its information is reweighted to
+//! `ρ'(s)·Ω` with `s = eᵀ Ω e` (g2o's `robustInformation`, first order: no `ρ''` term) and it
+//! adds `ρ(s)` to the returned cost. A family without any kernel runs the plain loop: the
+//! choice is made once per family, not per edge.
+//!
 //! With several threads the per-edge products are computed in parallel and added to `H` in edge
 //! order afterwards, so `H`, `b` and chi2 are bit-for-bit the same for any thread count.
 //!
 //! [`Structure`]: crate::structure::Structure
 
 use std::any::Any;
+use std::sync::Arc;
 
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 use crate::edge::Edge;
 use crate::graph::VertexStores;
+use crate::robust::RobustKernel;
 use crate::structure::{FamilyLayout, PairSlot, NOT_IN_SYSTEM};
 use crate::vertex::VertexSet;
 
@@ -31,6 +38,9 @@ pub struct Accumulator<'a> {
     /// The gradient `b = Σ Jᵀ Ω e`.
     pub b: &'a mut [f64],
 }
+
+/// A predicate over the `(global, local)` vertex indices of an edge.
+pub type EdgePredicate<'a> = dyn FnMut(&[(u32, u32)]) -> bool + 'a;
 
 /// The type-erased interface of one edge family. One dynamic call per pass.
 pub trait EdgeFamily: Send + Sync {
@@ -48,8 +58,20 @@ pub trait EdgeFamily: Send + Sync {
     fn error_dim(&self) -> usize;
     /// `(global, local)` vertex indices of edge `e`.
     fn edge_vertices(&self, e: usize) -> &[(u32, u32)];
-    /// Sum of `eᵀ Ω e` over the family.
+    /// The cost of the family: `Σ ρ(eᵀ Ω e)` over its edges, `ρ(s) = s` for an edge without a
+    /// robust kernel.
     fn chi2(&self, stores: &VertexStores, parallel: bool) -> f64;
+    /// Sum of `eᵀ Ω e` over the family, ignoring any robust kernel.
+    fn plain_chi2(&self, stores: &VertexStores, parallel: bool) -> f64;
+    /// Whether any edge of the family has a robust kernel.
+    fn has_robust_kernels(&self) -> bool;
+    /// Sets the robust kernel of every edge whose `(global, local)` vertex indices satisfy
+    /// `pred` (`None` removes it); returns the number of edges set.
+    fn set_robust_kernel_where(
+        &mut self,
+        kernel: Option<Arc<dyn RobustKernel>>,
+        pred: &mut EdgePredicate<'_>,
+    ) -> usize;
     /// Linearizes every edge and accumulates into `acc`; returns the family's chi2.
     fn linearize(
         &mut self,
@@ -57,6 +79,13 @@ pub trait EdgeFamily: Send + Sync {
         layout: &FamilyLayout,
         acc: &mut Accumulator<'_>,
         parallel: bool,
+    ) -> f64;
+    /// As [`linearize`](Self::linearize), sequentially and without mutable access.
+    fn linearize_shared(
+        &self,
+        stores: &VertexStores,
+        layout: &FamilyLayout,
+        acc: &mut Accumulator<'_>,
     ) -> f64;
     /// Downcasting support.
     fn as_any(&self) -> &dyn Any;
@@ -77,6 +106,10 @@ pub(crate) struct Family<Ed, const E: usize, const D: usize> {
     /// `(global, local)` index of each vertex of each edge, `N` per edge.
     vertices: Vec<(u32, u32)>,
     scratch: Vec<Local<D>>,
+    /// Robust kernel of each edge; empty when no edge has one (the plain loop runs).
+    kernels: Vec<Option<Arc<dyn RobustKernel>>>,
+    /// Kernel given to edges added later.
+    default_kernel: Option<Arc<dyn RobustKernel>>,
 }
 
 impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
@@ -85,11 +118,50 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             edges: Vec::new(),
             vertices: Vec::new(),
             scratch: Vec::new(),
+            kernels: Vec::new(),
+            default_kernel: None,
         }
     }
     pub(crate) fn push(&mut self, edge: Ed, idx: &[(u32, u32)]) {
         self.edges.push(edge);
         self.vertices.extend_from_slice(idx);
+        if self.default_kernel.is_some() || !self.kernels.is_empty() {
+            self.kernels.resize(self.edges.len() - 1, None);
+            self.kernels.push(self.default_kernel.clone());
+        }
+    }
+    /// Sets the kernel of every edge, and of edges added later.
+    pub(crate) fn set_kernel(&mut self, kernel: Option<Arc<dyn RobustKernel>>) {
+        self.kernels.clear();
+        if kernel.is_some() {
+            self.kernels.resize(self.edges.len(), kernel.clone());
+        }
+        self.default_kernel = kernel;
+    }
+    /// Sets the kernel of edge `e`. Panics if `e` is out of range.
+    pub(crate) fn set_edge_kernel(&mut self, e: usize, kernel: Option<Arc<dyn RobustKernel>>) {
+        assert!(
+            e < self.edges.len(),
+            "edge index {e} out of range ({} edges of type {})",
+            self.edges.len(),
+            std::any::type_name::<Ed>()
+        );
+        if kernel.is_none() && self.kernels.is_empty() {
+            return;
+        }
+        self.kernels.resize(self.edges.len(), None);
+        self.kernels[e] = kernel;
+        self.compact_kernels();
+    }
+    /// The kernel of edge `e`, if any.
+    pub(crate) fn edge_kernel(&self, e: usize) -> Option<&Arc<dyn RobustKernel>> {
+        self.kernels.get(e).and_then(|k| k.as_ref())
+    }
+    /// Back to the plain loop when no edge has a kernel.
+    fn compact_kernels(&mut self) {
+        if self.kernels.iter().all(|k| k.is_none()) {
+            self.kernels.clear();
+        }
     }
     pub(crate) fn edges(&self) -> &[Ed] {
         &self.edges
@@ -120,6 +192,29 @@ fn local_system<const E: usize, const D: usize>(
         h: jac.transpose() * oj,
         b: jac.transpose() * oe,
         chi2: e.dot(&oe),
+    }
+}
+
+/// [`local_system`] with the IRLS weighting of a robust kernel: `Ω' = ρ'(s)·Ω`, cost `ρ(s)`.
+#[inline]
+fn robust_local_system<const E: usize, const D: usize>(
+    e: &SVector<f64, E>,
+    jac: &SMatrix<f64, E, D>,
+    info: &SMatrix<f64, E, E>,
+    kernel: Option<&dyn RobustKernel>,
+) -> Local<D> {
+    match kernel {
+        None => local_system(e, jac, info),
+        Some(k) => {
+            let oe = info * e;
+            let [rho, w, _] = k.robustify(e.dot(&oe));
+            let oj = (info * jac) * w;
+            Local {
+                h: jac.transpose() * oj,
+                b: jac.transpose() * (oe * w),
+                chi2: rho,
+            }
+        }
     }
 }
 
@@ -197,16 +292,105 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
     }
 
     fn chi2(&self, stores: &VertexStores, parallel: bool) -> f64 {
+        if self.kernels.is_empty() {
+            self.cost(stores, parallel, |_| None)
+        } else {
+            self.cost(stores, parallel, |e| self.kernels[e].as_deref())
+        }
+    }
+
+    fn plain_chi2(&self, stores: &VertexStores, parallel: bool) -> f64 {
+        self.cost(stores, parallel, |_| None)
+    }
+
+    fn has_robust_kernels(&self) -> bool {
+        !self.kernels.is_empty()
+    }
+
+    fn set_robust_kernel_where(
+        &mut self,
+        kernel: Option<Arc<dyn RobustKernel>>,
+        pred: &mut EdgePredicate<'_>,
+    ) -> usize {
+        let n = Self::n();
+        let mut count = 0;
+        for e in 0..self.edges.len() {
+            if pred(&self.vertices[e * n..(e + 1) * n]) {
+                if self.kernels.is_empty() {
+                    if kernel.is_none() {
+                        count += 1;
+                        continue;
+                    }
+                    self.kernels.resize(self.edges.len(), None);
+                }
+                self.kernels[e] = kernel.clone();
+                count += 1;
+            }
+        }
+        self.compact_kernels();
+        count
+    }
+
+    fn linearize(
+        &mut self,
+        stores: &VertexStores,
+        layout: &FamilyLayout,
+        acc: &mut Accumulator<'_>,
+        parallel: bool,
+    ) -> f64 {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let s = parallel.then_some(&mut scratch);
+        let chi2 = if self.kernels.is_empty() {
+            self.accumulate(stores, layout, acc, s, |_| None)
+        } else {
+            self.accumulate(stores, layout, acc, s, |e| self.kernels[e].as_deref())
+        };
+        self.scratch = scratch;
+        chi2
+    }
+
+    fn linearize_shared(
+        &self,
+        stores: &VertexStores,
+        layout: &FamilyLayout,
+        acc: &mut Accumulator<'_>,
+    ) -> f64 {
+        if self.kernels.is_empty() {
+            self.accumulate(stores, layout, acc, None, |_| None)
+        } else {
+            self.accumulate(stores, layout, acc, None, |e| self.kernels[e].as_deref())
+        }
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+}
+
+impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
+    /// `Σ ρ(eᵀ Ω e)` with the kernel of each edge given by `kernel_of` (`ρ(s) = s` for
+    /// `None`), summed per fixed-size chunk and then the chunk sums in order: independent of
+    /// the number of threads.
+    fn cost<'k, K>(&self, stores: &VertexStores, parallel: bool, kernel_of: K) -> f64
+    where
+        K: Fn(usize) -> Option<&'k dyn RobustKernel> + Sync,
+    {
         let st = <Ed::Vertices as VertexSet>::stores(stores);
         let one = |e: usize| {
             let mut buf = [0u32; 8];
             let n = self.locals(e, &mut buf);
             let x = <Ed::Vertices as VertexSet>::fetch(st, &buf[..n]);
             let err = self.edges[e].error(x);
-            err.dot(&(self.edges[e].information() * err))
+            let s = err.dot(&(self.edges[e].information() * err));
+            match kernel_of(e) {
+                None => s,
+                Some(k) => k.robustify(s)[0],
+            }
         };
         if parallel {
-            // Sum per fixed-size chunk, then the chunk sums in order: independent of threads.
             let parts: Vec<f64> = (0..self.edges.len().div_ceil(CHUNK))
                 .into_par_iter()
                 .map(|c| {
@@ -227,17 +411,25 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
         }
     }
 
-    fn linearize(
-        &mut self,
+    /// Linearizes every edge (in parallel into `scratch` when given, else sequentially) with
+    /// the kernel of each edge given by `kernel_of`, adds the local systems to `H` and `b` in
+    /// edge order and returns the cost `Σ ρ(eᵀ Ω e)`, summed per chunk as in [`Self::cost`].
+    fn accumulate<'k, K>(
+        &self,
         stores: &VertexStores,
         layout: &FamilyLayout,
         acc: &mut Accumulator<'_>,
-        parallel: bool,
-    ) -> f64 {
+        scratch: Option<&mut Vec<Local<D>>>,
+        kernel_of: K,
+    ) -> f64
+    where
+        K: Fn(usize) -> Option<&'k dyn RobustKernel> + Sync,
+    {
         let n = Self::n();
         let np = n * (n + 1) / 2;
         let st = <Ed::Vertices as VertexSet>::stores(stores);
-        let compute = |e: usize, edges: &[Ed], vertices: &[(u32, u32)]| {
+        let (edges, vertices) = (&self.edges, &self.vertices);
+        let compute = |e: usize| {
             let mut buf = [0u32; 8];
             for (k, &(_, l)) in vertices[e * n..(e + 1) * n].iter().enumerate() {
                 buf[k] = l;
@@ -245,18 +437,16 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
             let x = <Ed::Vertices as VertexSet>::fetch(st, &buf[..n]);
             let edge = &edges[e];
             let (err, jac) = edge.linearize(x);
-            local_system(&err, &jac, edge.information())
+            robust_local_system(&err, &jac, edge.information(), kernel_of(e))
         };
         let mut chi2 = 0.0;
         let mut chunk_chi2 = 0.0;
-        if parallel {
-            let (edges, vertices) = (&self.edges, &self.vertices);
-            let mut scratch = std::mem::take(&mut self.scratch);
+        if let Some(scratch) = scratch {
             (0..edges.len())
                 .into_par_iter()
                 .with_min_len(CHUNK / 4)
-                .map(|e| compute(e, edges, vertices))
-                .collect_into_vec(&mut scratch);
+                .map(compute)
+                .collect_into_vec(scratch);
             for (e, local) in scratch.iter().enumerate() {
                 scatter::<Ed::Vertices, D>(
                     local,
@@ -270,10 +460,9 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
                     chunk_chi2 = 0.0;
                 }
             }
-            self.scratch = scratch;
         } else {
-            for e in 0..self.edges.len() {
-                let local = compute(e, &self.edges, &self.vertices);
+            for e in 0..edges.len() {
+                let local = compute(e);
                 scatter::<Ed::Vertices, D>(
                     &local,
                     &layout.b_offset[e * n..(e + 1) * n],
@@ -288,12 +477,5 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
             }
         }
         chi2 + chunk_chi2
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
-    }
-    fn as_any_mut(&mut self) -> &mut dyn Any {
-        self
     }
 }

@@ -6,10 +6,12 @@
 
 use std::any::{Any, TypeId};
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use crate::edge::Edge;
 use crate::error::GraphError;
 use crate::family::{EdgeFamily, Family};
+use crate::robust::RobustKernel;
 use crate::vertex::{AnyVertexId, Vertex, VertexId, VertexSet};
 
 /// Type-erased store of all vertices of one type.
@@ -191,18 +193,111 @@ impl Graph {
                 return Err(GraphError::SelfLoop { index: g as usize });
             }
         }
+        self.family_mut::<Ed, E, D>().push(edge, &idx);
+        self.topology_version += 1;
+        Ok(())
+    }
+
+    /// The family of `Ed`, created empty if the graph has none yet.
+    fn family_mut<Ed: Edge<E, D>, const E: usize, const D: usize>(
+        &mut self,
+    ) -> &mut Family<Ed, E, D> {
         let next = self.families.len();
         let f = *self.family_index.entry(TypeId::of::<Ed>()).or_insert(next);
         if f == next {
             self.families.push(Box::new(Family::<Ed, E, D>::new()));
+            self.topology_version += 1;
         }
-        let fam = self.families[f]
+        self.families[f]
             .as_any_mut()
             .downcast_mut::<Family<Ed, E, D>>()
-            .expect("family registered under its own TypeId");
-        fam.push(edge, &idx);
-        self.topology_version += 1;
-        Ok(())
+            .expect("family registered under its own TypeId")
+    }
+
+    fn family<Ed: Edge<E, D>, const E: usize, const D: usize>(&self) -> Option<&Family<Ed, E, D>> {
+        let &f = self.family_index.get(&TypeId::of::<Ed>())?;
+        self.families[f].as_any().downcast_ref::<Family<Ed, E, D>>()
+    }
+
+    /// Sets the robust kernel of every edge of type `Ed`, including edges added later
+    /// (`None` removes it). Replaces any per-edge kernel of that type. See [`crate::robust`]
+    /// for the semantics: the cost becomes `Σ ρ(eᵀ Ω e)`.
+    ///
+    /// ```
+    /// # use graphopt_core::{Edge, Graph, Vertex, VertexId};
+    /// # use graphopt_core::nalgebra::{SMatrix, SVector};
+    /// # #[derive(Clone, Debug)] struct P(f64);
+    /// # impl Vertex for P { const DIM: usize = 1; fn oplus(&mut self, d: &[f64]) { self.0 += d[0]; } }
+    /// # #[derive(Clone, Debug)] struct Prior(VertexId<P>, f64, SMatrix<f64, 1, 1>);
+    /// # impl Edge<1, 1> for Prior {
+    /// #     type Vertices = (P,);
+    /// #     fn vertices(&self) -> (VertexId<P>,) { (self.0,) }
+    /// #     fn information(&self) -> &SMatrix<f64, 1, 1> { &self.2 }
+    /// #     fn error(&self, (p,): (&P,)) -> SVector<f64, 1> { SVector::<f64, 1>::new(p.0 - self.1) }
+    /// # }
+    /// use std::sync::Arc;
+    /// use graphopt_core::robust::Huber;
+    /// let mut g = Graph::new();
+    /// let p = g.add_vertex(P(0.0));
+    /// g.add_edge(Prior(p, 3.0, SMatrix::<f64, 1, 1>::new(1.0))).unwrap();
+    /// assert_eq!(g.chi2(), 9.0);
+    /// g.set_robust_kernel::<Prior, 1, 1>(Some(Arc::new(Huber::new(1.0))));
+    /// assert_eq!(g.chi2(), 5.0); // 2·δ·√s − δ² with √s = 3
+    /// assert_eq!(g.plain_chi2(), 9.0);
+    /// ```
+    pub fn set_robust_kernel<Ed: Edge<E, D>, const E: usize, const D: usize>(
+        &mut self,
+        kernel: Option<Arc<dyn RobustKernel>>,
+    ) {
+        self.family_mut::<Ed, E, D>().set_kernel(kernel);
+    }
+
+    /// Sets the robust kernel of the `index`-th edge of type `Ed` (in insertion order, as in
+    /// [`edges_of`](Self::edges_of)); `None` removes it.
+    ///
+    /// # Panics
+    /// If there are not more than `index` edges of type `Ed`.
+    pub fn set_edge_robust_kernel<Ed: Edge<E, D>, const E: usize, const D: usize>(
+        &mut self,
+        index: usize,
+        kernel: Option<Arc<dyn RobustKernel>>,
+    ) {
+        self.family_mut::<Ed, E, D>().set_edge_kernel(index, kernel);
+    }
+
+    /// The robust kernel of the `index`-th edge of type `Ed`, if it has one.
+    pub fn robust_kernel<Ed: Edge<E, D>, const E: usize, const D: usize>(
+        &self,
+        index: usize,
+    ) -> Option<&Arc<dyn RobustKernel>> {
+        self.family::<Ed, E, D>()?.edge_kernel(index)
+    }
+
+    /// Sets the robust kernel (`None` removes it) of every edge, of any type, whose vertices
+    /// satisfy `pred`; returns the number of edges matched. Edges added later are not affected.
+    ///
+    /// This is how the CLI applies `--robust-non-sequential`: the predicate sees the vertices
+    /// of each edge, in the edge's order, and chooses by their file ids.
+    pub fn set_robust_kernel_where(
+        &mut self,
+        kernel: Option<Arc<dyn RobustKernel>>,
+        mut pred: impl FnMut(&[AnyVertexId]) -> bool,
+    ) -> usize {
+        let mut buf = Vec::new();
+        let mut count = 0;
+        for fam in &mut self.families {
+            count += fam.set_robust_kernel_where(kernel.clone(), &mut |vs| {
+                buf.clear();
+                buf.extend(vs.iter().map(|&(g, _)| AnyVertexId(g)));
+                pred(&buf)
+            });
+        }
+        count
+    }
+
+    /// Whether any edge has a robust kernel.
+    pub fn has_robust_kernels(&self) -> bool {
+        self.families.iter().any(|f| f.has_robust_kernels())
     }
 
     /// The current estimate of a vertex.
@@ -316,11 +411,21 @@ impl Graph {
         (index < self.vertices.len()).then_some(AnyVertexId(index as u32))
     }
 
-    /// The sum over all edges of `eᵀ Ω e`, as g2o reports it (no factor ½).
+    /// The objective the optimizer minimizes: `Σ ρ(eᵀ Ω e)` over all edges, with `ρ` the
+    /// edge's robust kernel or `ρ(s) = s` without one (no factor ½). Without robust kernels
+    /// this is the chi2 g2o reports, [`plain_chi2`](Self::plain_chi2).
     pub fn chi2(&self) -> f64 {
         self.families
             .iter()
             .map(|f| f.chi2(&self.stores, rayon::current_num_threads() > 1))
+            .sum()
+    }
+
+    /// The sum over all edges of `eᵀ Ω e`, ignoring robust kernels, as g2o reports chi2.
+    pub fn plain_chi2(&self) -> f64 {
+        self.families
+            .iter()
+            .map(|f| f.plain_chi2(&self.stores, rayon::current_num_threads() > 1))
             .sum()
     }
 
