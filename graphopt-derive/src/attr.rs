@@ -33,11 +33,11 @@ pub const MEASUREMENT: &str = "measurement";
 pub const INFORMATION: &str = "information";
 
 /// Keys accepted in `#[vertex(...)]`.
-pub const VERTEX_KEYS: &[&'static str] = &[DIM, OPLUS];
+pub const VERTEX_KEYS: &[&str] = &[DIM, OPLUS];
 /// Keys accepted in `#[edge(...)]` on the struct.
-pub const EDGE_KEYS: &[&'static str] = &[VERTICES, DIM, ERROR, JACOBIAN, JACOBIANS];
+pub const EDGE_KEYS: &[&str] = &[VERTICES, DIM, ERROR, JACOBIAN, JACOBIANS];
 /// Keys accepted in `#[edge(...)]` on a field.
-pub const FIELD_KEYS: &[&'static str] = &[IDS, MEASUREMENT, INFORMATION];
+pub const FIELD_KEYS: &[&str] = &[IDS, MEASUREMENT, INFORMATION];
 
 /// How an edge's Jacobian is obtained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
