@@ -1,0 +1,422 @@
+//! BAL files: reading, writing (round trip bit for bit), malformed input with positions, the
+//! format detector, the simulator, and the initial chi2 of the Ladybug problem
+//! `problem-49-7776-pre.txt` against `bench/py/chi2_ref.py`.
+//!
+//! The dataset is read from `$GRAPHOPT_DATASETS` (default `../shared/datasets` relative to the
+//! workspace root); when absent the test prints a skip message.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use graphopt_core::{Optimizer, Options};
+use graphopt_types::io::bal::BalObservation;
+use graphopt_types::sim::ba::{simulate, BaConfig};
+use graphopt_types::{looks_like_bal, BalProblem, EdgeBalProjection, VertexBalCamera};
+use nalgebra::{Vector2, Vector3};
+
+const LADYBUG: &str = "problem-49-7776-pre.txt";
+/// `initial.bal` of `python3 bench/py/chi2_ref.py problem-49-7776-pre.txt`.
+const LADYBUG_CHI2: f64 = 1701824.92136168;
+/// `initial.bal_front` of the same.
+const LADYBUG_CHI2_FRONT: f64 = 1701604.1806823616;
+/// `initial.bal_behind` of the same.
+const LADYBUG_BEHIND: usize = 31;
+
+/// `usize::MAX` on 64-bit targets.
+const MAX_TOKEN: &str = "18446744073709551615";
+
+const SMALL: &str = "2 3 4
+0 0 -1.5 2.25
+1 0 3e1 -4
+1 1 0.5 0.5
+0 2 1 -1
+0.01
+-0.02
+0.03
+0.1
+0.2
+-5
+500
+-1e-2
+3e-4
+0 0 0   1 2 -6
+400 0 0
+1
+2
+3
+-1 0.5 4
+0 0 1
+";
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the crate is in a workspace")
+        .to_path_buf()
+}
+
+fn datasets() -> PathBuf {
+    match std::env::var_os("GRAPHOPT_DATASETS") {
+        Some(p) => PathBuf::from(p),
+        None => workspace_root().join("../shared/datasets"),
+    }
+}
+
+/// `initial.FIELD` (`bal`, `bal_front`, `bal_behind`) printed by the reference script.
+fn live_reference(file: &Path, field: &str) -> Option<f64> {
+    let script = workspace_root().join("../shared/bench/py/chi2_ref.py");
+    if !script.exists() {
+        return None;
+    }
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(file)
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let text = String::from_utf8(out.stdout).ok()?;
+    let part = &text[text.find("\"initial\"")?..];
+    let key = format!("\"{field}\":");
+    let rest = &part[part.find(&key)? + key.len()..];
+    let end = rest.find([',', '}'])?;
+    rest[..end].trim().parse().ok()
+}
+
+fn assert_same(a: &BalProblem, b: &BalProblem) {
+    assert_eq!(a.cameras.len(), b.cameras.len());
+    assert_eq!(a.points.len(), b.points.len());
+    assert_eq!(a.observations().unwrap(), b.observations().unwrap());
+    for i in 0..a.cameras.len() {
+        assert_eq!(a.camera(i).params(), b.camera(i).params(), "camera {i}");
+    }
+    for j in 0..a.points.len() {
+        assert_eq!(a.point(j), b.point(j), "point {j}");
+    }
+}
+
+#[test]
+fn reads_a_small_problem() {
+    let p = BalProblem::parse(SMALL).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (p.cameras.len(), p.points.len(), p.num_observations()),
+        (2, 3, 4)
+    );
+    assert_eq!(
+        p.camera(0).params(),
+        [0.01, -0.02, 0.03, 0.1, 0.2, -5.0, 500.0, -1e-2, 3e-4]
+    );
+    assert_eq!(
+        p.camera(1).params(),
+        [0.0, 0.0, 0.0, 1.0, 2.0, -6.0, 400.0, 0.0, 0.0]
+    );
+    assert_eq!(p.point(1), Vector3::new(-1.0, 0.5, 4.0));
+    assert_eq!(
+        p.observations().unwrap()[1],
+        BalObservation {
+            camera: 1,
+            point: 0,
+            uv: Vector2::new(30.0, -4.0)
+        }
+    );
+    for j in 0..3 {
+        assert!(p.graph.is_marginalized(p.points[j]));
+    }
+    for i in 0..2 {
+        assert!(!p.graph.is_marginalized(p.cameras[i]));
+    }
+    // chi2 = Σ ‖π − z‖², computed by hand for the second observation.
+    let (x, z) = (Vector3::new(1.0, 2.0, 3.0), Vector2::new(30.0, -4.0));
+    let pc = x + Vector3::new(1.0, 2.0, -6.0);
+    let pred = Vector2::new(-pc.x / pc.z, -pc.y / pc.z) * 400.0;
+    let edges = p.graph.edges_of::<EdgeBalProjection, 2, 12>();
+    let mut sum = 0.0;
+    for (k, e) in edges.iter().enumerate() {
+        let c = p.graph.vertex(e.ids.0);
+        let r = c.project(&p.graph.vertex(e.ids.1).0) - e.measurement;
+        if k == 1 {
+            assert!((r - (pred - z)).amax() < 1e-12);
+        }
+        sum += r.norm_squared();
+    }
+    assert!(relative(p.chi2(), sum) < 1e-14);
+    assert!(relative(p.graph.chi2(), sum) < 1e-12);
+}
+
+#[test]
+fn round_trips_bit_for_bit() {
+    let p = BalProblem::parse(SMALL).unwrap();
+    let text = p.to_text().unwrap();
+    let q = BalProblem::parse(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_same(&p, &q);
+    assert_eq!(q.to_text().unwrap(), text);
+
+    // Awkward values, and a file on disk written atomically.
+    let mut r = BalProblem::new();
+    r.add_camera(VertexBalCamera::new(
+        Vector3::new(0.1 + 0.2, -1e-300, 2.5e-8),
+        Vector3::new(1.0 / 3.0, -2.0 / 7.0, 1e22),
+        std::f64::consts::PI * 100.0,
+        -1.0 / 9.0,
+        5e-324,
+    ));
+    r.add_camera(VertexBalCamera::default());
+    r.add_point(Vector3::new(f64::MAX, f64::MIN_POSITIVE, -0.0));
+    r.add_point(Vector3::new(1.0, 2.0, 3.0));
+    r.add_observation(1, 1, Vector2::new(-0.1, 1e-17));
+    r.add_observation(0, 1, Vector2::new(123.456, -7.0));
+    let dir = std::env::temp_dir().join(format!("graphopt-bal-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("out.bal");
+    r.write(&path).unwrap();
+    let s = BalProblem::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_same(&r, &s);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn rejects_malformed_files_with_positions() {
+    let cases: Vec<(String, usize, usize, &str, &str)> = vec![
+        // Absurd counts: rejected at the header before any allocation.
+        (
+            "1000000000 1000000000 1000000000\n0 0 1 1\n".into(),
+            1,
+            1,
+            "1000000000",
+            "fit the file",
+        ),
+        (
+            format!("{MAX_TOKEN} 1 1\n"),
+            1,
+            1,
+            MAX_TOKEN,
+            "more than 2^64",
+        ),
+        ("2 -1 3\n".into(), 1, 3, "-1", "number of points"),
+        ("x\n".into(), 1, 1, "x", "number of cameras"),
+        // Index out of range.
+        (
+            SMALL.replacen("1 1 0.5", "2 1 0.5", 1),
+            4,
+            1,
+            "2",
+            "below 2",
+        ),
+        (
+            SMALL.replacen("0 2 1 -1", "0 3 1 -1", 1),
+            5,
+            3,
+            "3",
+            "below 3",
+        ),
+        // Not finite, not a number.
+        (SMALL.replacen("3e1", "inf", 1), 3, 5, "inf", "finite"),
+        (
+            SMALL.replacen("-0.02", "NaN", 1),
+            7,
+            1,
+            "NaN",
+            "r2 of camera 0",
+        ),
+        (
+            SMALL.replacen("400", "4OO", 1),
+            16,
+            1,
+            "4OO",
+            "f of camera 1",
+        ),
+        (
+            SMALL.replacen("-1 0.5 4", "-1 0.5 nan", 1),
+            20,
+            8,
+            "nan",
+            "Z of point 1",
+        ),
+        // Truncated.
+        // (SMALL ends with a newline: the file ends on the empty line 21.)
+        (SMALL.replacen("0 0 1\n", "", 1), 21, 0, "", "X of point 2"),
+        (SMALL.replacen("0 0 1\n", "", 1), 21, 0, "", "truncated"),
+        (
+            "1 1 1\n0 0 1.5 2.5\n0.1 0.2 0.3 1 2 3 500 0.01 0.02\n1.25 2.5".into(),
+            4,
+            0,
+            "",
+            "Z of point 0",
+        ),
+        // Too short for its counts.
+        ("1 0 1\n0".into(), 1, 1, "1", "need 16 values"),
+        // Trailing tokens.
+        (format!("{SMALL}7\n"), 22, 1, "7", "end of the file"),
+    ];
+    for (text, line, column, token, what) in cases {
+        let err = match BalProblem::parse(&text) {
+            Err(e) => e,
+            Ok(_) => panic!("accepted:\n{text}"),
+        };
+        assert_eq!(
+            (err.line, err.column, err.token.as_str()),
+            (line, column, token),
+            "{err}"
+        );
+        assert!(err.expected.contains(what), "{err} (wanted `{what}`)");
+    }
+    // Binary input.
+    let err = BalProblem::parse_bytes(b"1 1 1\n\xff\xfe\n").err().unwrap();
+    assert_eq!(err.line, 2);
+    assert!(err.expected.contains("binary"), "{err}");
+    // A missing file names the path.
+    let err = BalProblem::read(Path::new("/nonexistent/graphopt.bal"))
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("/nonexistent/graphopt.bal"));
+    let bad = std::env::temp_dir().join(format!("graphopt-bal-bad-{}", std::process::id()));
+    std::fs::write(&bad, SMALL.replacen("1 1 0.5", "1 9 0.5", 1)).unwrap();
+    let err = BalProblem::read(&bad).err().unwrap();
+    let _ = std::fs::remove_file(&bad);
+    assert!(
+        err.to_string().contains(":4:3: expected point index"),
+        "{err}"
+    );
+}
+
+#[test]
+fn detects_the_format() {
+    assert!(looks_like_bal(SMALL.as_bytes()));
+    assert!(looks_like_bal(b"\n\n  49 7776 31843\n0 0 1 2\n"));
+    assert!(looks_like_bal(b"# comment\n0 0 0\n"));
+    assert!(!looks_like_bal(b"VERTEX_SE2 0 0 0 0\n"));
+    assert!(!looks_like_bal(b"1 2\n"));
+    assert!(!looks_like_bal(b"1 2 3 4\n"));
+    assert!(!looks_like_bal(b"1 -2 3\n"));
+    assert!(!looks_like_bal(b"1 2.0 3\n"));
+    assert!(!looks_like_bal(b""));
+    assert!(!looks_like_bal(b"\xff\xff\n"));
+}
+
+#[test]
+fn ladybug_initial_chi2_matches_the_reference() {
+    let path = datasets().join(LADYBUG);
+    if !path.exists() {
+        eprintln!(
+            "SKIPPED: {} not found (set GRAPHOPT_DATASETS to the datasets folder)",
+            path.display()
+        );
+        return;
+    }
+    let bytes = std::fs::read(&path).unwrap();
+    assert!(looks_like_bal(&bytes));
+    let t = std::time::Instant::now();
+    let p = BalProblem::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    let read_s = t.elapsed().as_secs_f64();
+    assert_eq!(
+        (p.cameras.len(), p.points.len(), p.num_observations()),
+        (49, 7776, 31843)
+    );
+    let (chi2, front, behind) = (p.chi2(), p.chi2_front(), p.num_behind());
+    eprintln!(
+        "{LADYBUG}: read in {read_s:.3} s; chi2 {chi2:.12e} (reference {LADYBUG_CHI2:.12e}, \
+         relative {:.1e}), front {front:.12e} (relative {:.1e}), behind {behind}",
+        relative(chi2, LADYBUG_CHI2),
+        relative(front, LADYBUG_CHI2_FRONT)
+    );
+    assert!(relative(chi2, LADYBUG_CHI2) < 1e-9);
+    assert!(relative(p.graph.chi2(), LADYBUG_CHI2) < 1e-9);
+    assert!(relative(front, LADYBUG_CHI2_FRONT) < 1e-9);
+    assert_eq!(behind, LADYBUG_BEHIND);
+    match (
+        live_reference(&path, "bal"),
+        live_reference(&path, "bal_front"),
+    ) {
+        (Some(live), Some(live_front)) => {
+            eprintln!(
+                "{LADYBUG}: chi2_ref.py reports bal {live:.12e} (relative {:.1e}), bal_front \
+                 {live_front:.12e} (relative {:.1e})",
+                relative(chi2, live),
+                relative(front, live_front)
+            );
+            assert!(relative(chi2, live) < 1e-9);
+            assert!(relative(front, live_front) < 1e-9);
+        }
+        _ => eprintln!("{LADYBUG}: chi2_ref.py not run (python3 or the script unavailable)"),
+    }
+    // Writing and reading back reproduces the problem exactly.
+    let text = p.to_text().unwrap();
+    let q = BalProblem::parse(&text).unwrap();
+    assert_same(&p, &q);
+    assert_eq!(q.chi2(), chi2);
+}
+
+#[test]
+fn simulated_world_is_consistent_and_optimizable() {
+    let config = BaConfig {
+        num_cameras: 8,
+        num_points: 150,
+        ..Default::default()
+    };
+    let w = simulate(&config, 42);
+    let again = simulate(&config, 42);
+    assert_same(&w.problem, &again.problem);
+    let p = &w.problem;
+    let no = p.num_observations();
+    assert_eq!(p.cameras.len(), 8);
+    assert_eq!(p.points.len(), w.true_points.len());
+    assert!(
+        p.points.len() > 100 && no >= 2 * p.points.len(),
+        "{no} observations"
+    );
+    assert_eq!(p.num_behind(), 0);
+    for j in 0..p.points.len() {
+        assert!(p.graph.is_marginalized(p.points[j]));
+    }
+    // The truth scores chi2 ≈ 2·no·σ² (a χ² variable with 2·no degrees of freedom).
+    let truth = w.ground_truth();
+    let (chi2_truth, dof) = (truth.chi2(), 2.0 * no as f64);
+    assert!(
+        (chi2_truth - dof).abs() < 6.0 * (2.0 * dof).sqrt(),
+        "ground-truth chi2 {chi2_truth} for {dof} degrees of freedom"
+    );
+    let chi2_initial = p.chi2();
+    assert!(
+        chi2_initial > 10.0 * chi2_truth,
+        "{chi2_initial} vs {chi2_truth}"
+    );
+    // The true cameras look at the origin from the circle.
+    for c in &w.true_cameras {
+        let centre = c.center();
+        assert!((centre.xy().norm() - config.camera_radius).abs() < 1e-9);
+        assert!(c.to_camera(&Vector3::zeros()).z < 0.0);
+    }
+
+    let mut g = w.problem;
+    let summary = Optimizer::new(Options {
+        max_iterations: 30,
+        ..Default::default()
+    })
+    .optimize(&mut g.graph)
+    .unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "simulated BA: {} cameras, {} points, {no} observations; chi2 truth {chi2_truth:.3e}, \
+         initial {:.3e}, LM final {:.3e} after {} iterations ({})",
+        g.cameras.len(),
+        g.points.len(),
+        summary.initial_chi2,
+        summary.final_chi2,
+        summary.iterations,
+        summary.stop_reason
+    );
+    // Reaches the noise floor: the optimum fits part of the noise, leaving a χ² with
+    // 2·no − (9·cameras + 3·points − 7) degrees of freedom (7: the similarity gauge).
+    let free = 9 * g.cameras.len() + 3 * g.points.len() - 7;
+    let dof_final = (2 * no - free) as f64;
+    assert!(
+        (summary.final_chi2 - dof_final).abs() < 6.0 * (2.0 * dof_final).sqrt(),
+        "final chi2 {} for {dof_final} residual degrees of freedom",
+        summary.final_chi2
+    );
+    assert!(summary.final_chi2 < chi2_truth);
+}
