@@ -1,7 +1,7 @@
 //! All three Jacobian modes, one to six vertices, tuple structs and non-f64 fields.
 use graphopt_core::nalgebra::{Matrix1, Matrix2, SMatrix, SVector, Vector2};
-use graphopt_core::{Lift, Real, VertexId};
 use graphopt_core::{Edge as _, Graph};
+use graphopt_core::{Lift, Real, VertexId};
 use graphopt_derive::{Edge, Vertex};
 
 #[derive(Clone, Debug, Vertex)]
@@ -59,7 +59,11 @@ impl Six {
 
 #[derive(Clone, Edge)]
 #[edge(vertices(S), dim = 1, error = Self::residual, jacobian = "analytic", jacobians = Self::jac)]
-struct Prior(#[edge(ids)] (VertexId<S>,), #[edge(measurement)] f64, #[edge(information)] Matrix1<f64>);
+struct Prior(
+    #[edge(ids)] (VertexId<S>,),
+    #[edge(measurement)] f64,
+    #[edge(information)] Matrix1<f64>,
+);
 
 impl Prior {
     fn residual(&self, a: &S) -> SVector<f64, 1> {
@@ -92,18 +96,36 @@ fn main() {
     let p = g.add_vertex(P(Vector2::new(1.0, 2.0), "p"));
     let q = g.add_vertex(P(Vector2::new(0.0, 1.0), "q"));
     let s: Vec<_> = (0..4)
-        .map(|k| g.add_vertex(S { v: [0.1 * k as f64], label: k }))
+        .map(|k| {
+            g.add_vertex(S {
+                v: [0.1 * k as f64],
+                label: k,
+            })
+        })
         .collect();
     let six = Six {
         ids: (p, s[0], s[1], s[2], s[3], q),
         z: Vector2::new(0.5, 0.5),
         info: Matrix2::identity(),
     };
-    let x = (g.vertex(p), g.vertex(s[0]), g.vertex(s[1]), g.vertex(s[2]), g.vertex(s[3]), g.vertex(q));
+    let x = (
+        g.vertex(p),
+        g.vertex(s[0]),
+        g.vertex(s[1]),
+        g.vertex(s[2]),
+        g.vertex(s[3]),
+        g.vertex(q),
+    );
     let (_, j) = six.linearize(x);
     let n = graphopt_core::numeric_jacobian(&six, x);
     assert!((j - n).abs().max() < 1e-7);
     g.add_edge(six).unwrap();
-    g.add_edge(Prior((s[0],), 1.0, Matrix1::identity())).unwrap();
-    g.add_edge(Between { ids: (p, q), z: Vector2::new(1.0, 1.0), info: Matrix2::identity() }).unwrap();
+    g.add_edge(Prior((s[0],), 1.0, Matrix1::identity()))
+        .unwrap();
+    g.add_edge(Between {
+        ids: (p, q),
+        z: Vector2::new(1.0, 1.0),
+        info: Matrix2::identity(),
+    })
+    .unwrap();
 }
