@@ -1,6 +1,8 @@
-//! For every 2D edge shipped in `graphopt-types`: the autodiff Jacobian of the same error
-//! declared with `#[derive(Edge)]` agrees with the shipped analytic Jacobian to 1e-10
-//! (relative), and both agree with central differences to 1e-6, on random states.
+//! For the shipped edges of `graphopt-types` (`EdgeSE2`, `EdgeSE2PointXY`, `EdgeSE2Prior`,
+//! `EdgePointXYZ`): the autodiff Jacobian of the same error declared with `#[derive(Edge)]`
+//! agrees with the shipped analytic Jacobian to 1e-10 (relative), and both agree with central
+//! differences to 1e-6, on random states. The SE3 and bundle-adjustment edges are not mirrored
+//! yet (they need a scalar-generic SE3).
 
 #[path = "support/ad_slam2d.rs"]
 mod ad_slam2d;
@@ -8,7 +10,10 @@ mod ad_slam2d;
 use ad_slam2d::*;
 use graphopt::core::nalgebra::{Matrix2, Matrix3, SMatrix, Vector2};
 use graphopt::core::{numeric_jacobian, Edge, Graph};
-use graphopt::types::{EdgeSE2, EdgeSE2PointXY, EdgeSE2Prior, VertexPointXY, VertexSE2, SE2};
+use graphopt::types::{
+    EdgePointXYZ, EdgeSE2, EdgeSE2PointXY, EdgeSE2Prior, VertexPointXY, VertexPointXYZ, VertexSE2,
+    SE2,
+};
 
 /// xorshift64*: deterministic states with no extra dependency.
 struct Rng(u64);
@@ -176,6 +181,37 @@ fn edge_se2_prior_autodiff_matches_analytic_and_numeric() {
         }
         assert!((e_an - e_ad).abs().max() < 1e-12, "{e_an} vs {e_ad}");
         check(&j_an, &j_ad, &numeric_jacobian(&shipped, (&v,)));
+    }
+}
+
+#[test]
+fn edge_point_xyz_autodiff_matches_analytic_and_numeric() {
+    let mut rng = Rng(0xBF58_476D_1CE4_E5B9);
+    for _ in 0..SAMPLES {
+        let mut v3 = || {
+            graphopt::core::nalgebra::Vector3::new(
+                rng.uniform(-9.0, 9.0),
+                rng.uniform(-9.0, 9.0),
+                rng.uniform(-9.0, 9.0),
+            )
+        };
+        let (pi, pj, z) = (v3(), v3(), v3());
+        let info = Matrix3::new(3.0, 0.1, 0.2, 0.1, 2.0, 0.3, 0.2, 0.3, 1.0);
+        let mut g = Graph::new();
+        let (vi, vj) = (VertexPointXYZ(pi), VertexPointXYZ(pj));
+        let (ai, aj) = (g.add_vertex(vi), g.add_vertex(vj));
+        let shipped = EdgePointXYZ::new(ai, aj, z, info);
+        let (wi, wj) = (AdPoint3 { p: pi }, AdPoint3 { p: pj });
+        let (bi, bj) = (g.add_vertex(wi), g.add_vertex(wj));
+        let derived = AdEdgePointXYZ {
+            ids: (bi, bj),
+            z,
+            info,
+        };
+        let (e_an, j_an) = shipped.linearize((&vi, &vj));
+        let (e_ad, j_ad) = derived.linearize((&wi, &wj));
+        assert!((e_an - e_ad).abs().max() < 1e-12);
+        check(&j_an, &j_ad, &numeric_jacobian(&shipped, (&vi, &vj)));
     }
 }
 

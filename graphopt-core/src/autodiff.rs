@@ -31,7 +31,9 @@ use crate::vertex::Vertex;
 ///
 /// It works in nalgebra fixed-size arithmetic (`Matrix2<T> * Vector2<T>`, `dot`, `transpose`)
 /// and provides the elementary functions. Constants enter with [`Real::from_f64`] or by
-/// mixing with `f64` directly (`x * 2.0`, `x - 1.0`).
+/// mixing with `f64` directly (`x * 2.0`, `x - 1.0`); mixing is the cheaper of the two for
+/// jets (`Jet × f64` costs `N` multiplications, `Jet × Jet` `2N`), so keep measurements in
+/// `f64` where the arithmetic allows.
 pub trait Real:
     nalgebra::Scalar
     + Copy

@@ -15,6 +15,10 @@
 //! operation) and its current release moved to nalgebra 0.35, which would pin two nalgebra
 //! versions in the workspace. A plain `[f64; N]` is 1.46× faster and has no dependency.
 //!
+//! In `benches/jacobians.rs` (5453 `EdgeSE2` of M3500, criterion) linearizing with the
+//! derive's autodiff costs 1.30× the hand-written analytic Jacobian (77 vs 59 ns/edge) and
+//! central differences 2.40× (141 ns/edge).
+//!
 //! ## nalgebra
 //!
 //! `Jet<N>` is a nalgebra `Scalar` with `Zero`, `One` and closed `+ − × ÷` (also against

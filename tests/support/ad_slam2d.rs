@@ -1,4 +1,4 @@
-//! The 2D SLAM vertices and edges of `graphopt-types`, declared again with the derives and
+//! The 2D SLAM vertices and edges of `graphopt-types` (and `EdgePointXYZ`), declared again with the derives and
 //! autodiff, from a scalar-generic SE2. Shared by `tests/derive_jacobians.rs` and
 //! `benches/jacobians.rs` (included with `#[path]`).
 #![allow(dead_code)]
@@ -171,5 +171,36 @@ impl NumEdgeSE2 {
             theta: rel.z,
         };
         between(&self.z, &rel)
+    }
+}
+
+/// A 3D point, `p ⊞ δ = p + δ`.
+#[derive(Clone, Copy, Debug, PartialEq, Vertex)]
+#[vertex(dim = 3, oplus = point3_oplus)]
+pub struct AdPoint3<T = f64> {
+    pub p: Vector3<T>,
+}
+
+pub fn point3_oplus<T: Real>(p: &mut AdPoint3<T>, d: &[T]) {
+    p.p.x += d[0];
+    p.p.y += d[1];
+    p.p.z += d[2];
+}
+
+/// g2o's `EdgePointXYZ`: `e = (pⱼ − pᵢ) − z`.
+#[derive(Clone, Debug, Edge)]
+#[edge(vertices(AdPoint3, AdPoint3), dim = 3, error = Self::residual)]
+pub struct AdEdgePointXYZ {
+    #[edge(ids)]
+    pub ids: (VertexId<AdPoint3>, VertexId<AdPoint3>),
+    #[edge(measurement)]
+    pub z: Vector3<f64>,
+    #[edge(information)]
+    pub info: Matrix3<f64>,
+}
+
+impl AdEdgePointXYZ {
+    fn residual<T: Real>(&self, a: &AdPoint3<T>, b: &AdPoint3<T>) -> SVector<T, 3> {
+        b.p - a.p - self.z.lift::<T>()
     }
 }
