@@ -2,9 +2,7 @@
 
 use std::path::PathBuf;
 
-use graphopt_types::io::g2o::G2oGraph;
-
-use super::{Failure, EXIT_INPUT};
+use super::Failure;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -17,7 +15,7 @@ fn short(name: &str) -> &str {
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
-    let g = G2oGraph::read(&args.input).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+    let g = super::progress::read_graph(&args.input)?;
     let graph = &g.graph;
     println!("{}", args.input.display());
     println!("  vertices: {}", graph.num_vertices());

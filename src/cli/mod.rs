@@ -6,9 +6,14 @@
 mod info;
 mod optimize;
 mod simulate;
+// `graphopt plot` (SVG pictures) and reading large inputs with progress.
+mod plot;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
+/// Exit code: the command line was wrong (clap also exits with it).
+pub const EXIT_USAGE: i32 = 2;
 /// Exit code: the input could not be read or parsed.
 pub const EXIT_INPUT: i32 = 3;
 /// Exit code: the optimization failed.
@@ -41,6 +46,12 @@ enum Command {
     /// Describe a graph file: counts by type, components, fixed vertices, initial chi2.
     #[command(after_help = "Example:\n  graphopt info input_INTEL_g2o.g2o")]
     Info(info::Args),
+    /// Draw a graph (trajectory, loop closures, landmarks; before and after optimization) or
+    /// chi2 per iteration, as SVG.
+    #[command(
+        after_help = "Examples:\n  graphopt plot world.g2o -o map.svg\n  graphopt plot world.g2o --after optimized.g2o -o map.svg\n  graphopt plot sphere2500.g2o --projection xz -o side.svg\n  graphopt plot --stats stats.json -o chi2.svg\n\nOdometry is every edge between poses with consecutive file ids; every other pose-pose edge is\ndrawn as a loop closure. 3D graphs are drawn top-down unless --projection says otherwise."
+    )]
+    Plot(plot::Args),
 }
 
 /// Runs the command line; returns the exit code.
@@ -50,6 +61,7 @@ pub fn run() -> i32 {
         Command::Optimize(a) => optimize::run(a),
         Command::Simulate(c) => simulate::run(c),
         Command::Info(a) => info::run(a),
+        Command::Plot(a) => plot::run(a),
     };
     match result {
         Ok(()) => 0,

@@ -261,13 +261,49 @@ impl G2oGraph {
         Self::parse_bytes(text.as_bytes(), &Tags::standard())
     }
 
+    /// Reads a g2o file with the standard tag table, calling `progress(bytes_parsed, bytes_total)`
+    /// about every 1 % of the file and once at the end (for a progress indicator).
+    pub fn read_with_progress(
+        path: &Path,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ReadError> {
+        let text = std::fs::read(path).map_err(|source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_bytes_with_progress(&text, &Tags::standard(), progress).map_err(|error| {
+            ReadError::Parse {
+                path: path.to_path_buf(),
+                error,
+            }
+        })
+    }
+
     /// Parses g2o text with a given tag table. Not UTF-8, or binary, is an error on the first
     /// offending line.
     pub fn parse_bytes(bytes: &[u8], tags: &Tags) -> Result<Self, ParseError> {
+        Self::parse_bytes_with_progress(bytes, tags, &mut |_, _| {})
+    }
+
+    /// [`parse_bytes`](Self::parse_bytes), calling `progress(bytes_parsed, bytes_total)` about
+    /// every 1 % of the input and once at the end.
+    pub fn parse_bytes_with_progress(
+        bytes: &[u8],
+        tags: &Tags,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ParseError> {
         let mut g = G2oGraph::new();
         let mut fix: Vec<(usize, i64, String, usize)> = Vec::new();
+        let total = bytes.len() as u64;
+        let step = (total / 100).max(1);
+        let (mut parsed, mut next_report) = (0u64, step);
         for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
             let line_no = i + 1;
+            parsed += raw.len() as u64 + 1;
+            if parsed >= next_report {
+                progress(parsed.min(total), total);
+                next_report = parsed + step;
+            }
             let Ok(line) = std::str::from_utf8(raw) else {
                 return Err(ParseError {
                     line: line_no,
@@ -318,6 +354,7 @@ impl G2oGraph {
             })?;
             g.graph.set_fixed(v, true);
         }
+        progress(total, total);
         Ok(g)
     }
 
