@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use graphopt_core::{Optimizer, Options};
+use graphopt_core::{numeric_jacobian, Edge, Optimizer, Options};
 use graphopt_types::io::bal::BalObservation;
 use graphopt_types::sim::ba::{simulate, BaConfig};
 use graphopt_types::{looks_like_bal, BalProblem, EdgeBalProjection, VertexBalCamera};
@@ -344,6 +344,33 @@ fn ladybug_initial_chi2_matches_the_reference() {
         }
         _ => eprintln!("{LADYBUG}: chi2_ref.py not run (python3 or the script unavailable)"),
     }
+    // Cost of the analytic Jacobian over every observation (printed, not asserted), and its
+    // agreement with central differences on the real data.
+    let edges = p.graph.edges_of::<EdgeBalProjection, 2, 12>();
+    let refs = |e: &EdgeBalProjection| (p.graph.vertex(e.ids.0), p.graph.vertex(e.ids.1));
+    let fetched: Vec<_> = edges.iter().map(|e| (e, refs(e))).collect();
+    let t = std::time::Instant::now();
+    let mut acc = 0.0;
+    for _ in 0..10 {
+        for &(e, x) in &fetched {
+            let (r, j) = e.linearize(x);
+            acc += r[0] + j[(1, 11)];
+        }
+    }
+    let per_edge = t.elapsed().as_secs_f64() / (10 * edges.len()) as f64;
+    let mut worst = 0.0f64;
+    for e in edges.iter().step_by(97) {
+        let (_, j) = e.linearize(refs(e));
+        let num = numeric_jacobian(e, refs(e));
+        worst = worst.max((j - num).amax() / num.amax());
+    }
+    eprintln!(
+        "{LADYBUG}: linearize {:.0} ns per observation (checksum {acc:.3e}); analytic vs \
+         numeric on {} observations: max relative deviation {worst:.1e}",
+        per_edge * 1e9,
+        edges.len().div_ceil(97)
+    );
+    assert!(worst < 1e-6);
     // Writing and reading back reproduces the problem exactly.
     let text = p.to_text().unwrap();
     let q = BalProblem::parse(&text).unwrap();

@@ -1,5 +1,5 @@
 //! A bundle-adjustment world with ground truth, in the BAL camera model
-//! ([`VertexBalCamera`], [`EdgeBalProjection`]):
+//! ([`VertexBalCamera`], [`EdgeBalProjection`](crate::sba::EdgeBalProjection)):
 //!
 //! - points uniform in a ball of radius `point_radius` about the origin;
 //! - cameras evenly spaced on a circle of radius `camera_radius` about the z axis, at heights
