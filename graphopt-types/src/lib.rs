@@ -13,6 +13,7 @@
 //!
 //! Conventions (left or right update, tangent order) are documented on each type.
 
+pub mod init;
 pub mod io;
 pub mod manifold;
 pub mod sba;

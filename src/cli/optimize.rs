@@ -44,6 +44,13 @@ pub struct Args {
     /// Also draw the graph before and after optimizing, as an SVG picture (see `graphopt plot`).
     #[arg(long, value_name = "SVG")]
     plot: Option<PathBuf>,
+    /// Compute an initial guess before optimizing: `global` (rotation-first: orientations, then
+    /// positions, each by a linear least-squares solve) or `spanning-tree` (compose measurements
+    /// along a shortest-path tree from the fixed poses, as g2o's -guess). `--guess` alone means
+    /// `global`; write it after the input file, or as `--guess=KIND`. Also reads edges-only
+    /// files: vertices that no line defines are created at the origin.
+    #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "global")]
+    guess: Option<graphopt_types::init::Guess>,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -61,7 +68,10 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
     match &args.input {
         Some(path) => {
             let t = Instant::now();
-            let g = super::progress::read_graph(path)?;
+            let g = match args.guess {
+                Some(_) => read_for_guess(path, args.quiet)?,
+                None => super::progress::read_graph(path)?,
+            };
             if !args.quiet {
                 eprintln!(
                     "read {}: {} vertices, {} edges in {:.3} s",
@@ -124,6 +134,9 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             }
         }
     }
+    if let Some(guess) = args.guess {
+        apply_guess(&mut g, guess, &name, args.quiet)?;
+    }
     let options = Options {
         algorithm: args.algorithm,
         solver: args.solver,
@@ -185,6 +198,42 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         if !args.quiet {
             eprintln!("wrote {}", path.display());
         }
+    }
+    Ok(())
+}
+
+/// `--guess`: reads `path` creating the vertices that edges refer to but no line defines.
+fn read_for_guess(path: &Path, quiet: bool) -> Result<G2oGraph, Failure> {
+    let options = graphopt_types::io::g2o::ReadOptions {
+        create_missing_vertices: true,
+    };
+    let g = G2oGraph::read_with(path, options).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+    if !g.created_vertices.is_empty() && !quiet {
+        eprintln!(
+            "note: created {} vertices at the origin that edges refer to but no line defines",
+            g.created_vertices.len()
+        );
+    }
+    Ok(g)
+}
+
+/// `--guess`: replaces the estimates by the chosen initial guess (after the gauge is fixed).
+fn apply_guess(
+    g: &mut G2oGraph,
+    guess: graphopt_types::init::Guess,
+    name: &str,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let t = Instant::now();
+    let before = g.graph.chi2();
+    let set = graphopt_types::init::initialize(&mut g.graph, guess)
+        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
+    if !quiet {
+        eprintln!(
+            "initial guess ({guess}): {set} vertices set, chi2 {before:.6} -> {:.6} in {:.3} s",
+            g.graph.chi2(),
+            t.elapsed().as_secs_f64()
+        );
     }
     Ok(())
 }

@@ -67,17 +67,36 @@ pub struct G2oGraph {
     pub skipped: BTreeMap<String, usize>,
     /// Parameter blocks (`PARAMS_*` lines).
     pub context: ReadContext,
+    /// File ids of the vertices created at identity/origin because an edge referred to them
+    /// and no vertex line defined them ([`ReadOptions::create_missing_vertices`]), in order.
+    pub created_vertices: Vec<i64>,
+    /// While parsing with [`ReadOptions::create_missing_vertices`]: how to create each vertex
+    /// type (by Rust type name) at its identity/origin.
+    missing: Option<HashMap<&'static str, VertexCreator>>,
+}
+
+/// How to read a g2o file, beyond the tag table.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// When an edge refers to an id that no vertex line defined, create a vertex of the type
+    /// the edge expects at that position, at its identity/origin (the vertex types registered
+    /// with [`Tags::origin`]), instead of reporting an error. This reads edges-only files; an
+    /// initial guess ([`crate::init`]) should then replace the estimates. Unless a `FIX` line
+    /// fixes a vertex, the first created vertex is fixed (the gauge).
+    pub create_missing_vertices: bool,
 }
 
 type LineReader = fn(&mut G2oGraph, &mut Fields<'_>) -> Result<(), ParseError>;
 type VertexWriter = fn(&Graph, AnyVertexId, &mut String);
 type EdgeWriter = fn(&G2oGraph, &mut String) -> usize;
+type VertexCreator = fn(&mut G2oGraph, i64) -> AnyVertexId;
 
 /// The tag table: which type reads and writes each tag.
 pub struct Tags {
     readers: HashMap<&'static str, LineReader>,
     vertex_writers: HashMap<TypeId, (&'static str, VertexWriter)>,
     edge_writers: Vec<EdgeWriter>,
+    origins: HashMap<&'static str, VertexCreator>,
 }
 
 fn read_vertex<V: G2oVertex>(g: &mut G2oGraph, f: &mut Fields<'_>) -> Result<(), ParseError> {
@@ -109,12 +128,16 @@ fn read_edge<Ed: G2oEdge<E, D>, const E: usize, const D: usize>(
         let id: i64 = tok
             .parse()
             .map_err(|_| f.error_at(tok, "an integer vertex id"))?;
-        let v = *g.by_id.get(&id).ok_or_else(|| {
-            f.error_at(
-                tok,
-                format!("the id of a defined vertex (vertex {id} is not defined)"),
-            )
-        })?;
+        let v = match g.by_id.get(&id) {
+            Some(&v) => v,
+            None => create_missing_vertex(g, id, <Ed::Vertices as VertexSet>::type_name(k))
+                .ok_or_else(|| {
+                    f.error_at(
+                        tok,
+                        format!("the id of a defined vertex (vertex {id} is not defined)"),
+                    )
+                })?,
+        };
         if toks.iter().any(|&(_, other)| other == id) {
             return Err(f.error_at(
                 tok,
@@ -144,6 +167,20 @@ fn read_edge<Ed: G2oEdge<E, D>, const E: usize, const D: usize>(
         }
     })?;
     Ok(())
+}
+
+/// With [`ReadOptions::create_missing_vertices`], creates vertex `id` of the type named
+/// `type_name` at its identity/origin; `None` without the option or for a type with no
+/// registered origin.
+fn create_missing_vertex(g: &mut G2oGraph, id: i64, type_name: &str) -> Option<AnyVertexId> {
+    let create = *g.missing.as_ref()?.get(type_name)?;
+    let v = create(g, id);
+    g.created_vertices.push(id);
+    Some(v)
+}
+
+fn create_origin_vertex<V: Vertex + Default>(g: &mut G2oGraph, id: i64) -> AnyVertexId {
+    g.add_vertex(id, V::default()).untyped()
 }
 
 fn write_vertex<V: G2oVertex>(graph: &Graph, id: AnyVertexId, out: &mut String) {
@@ -188,6 +225,7 @@ impl Tags {
             readers: HashMap::new(),
             vertex_writers: HashMap::new(),
             edge_writers: Vec::new(),
+            origins: HashMap::new(),
         }
     }
 
@@ -212,10 +250,23 @@ impl Tags {
         self
     }
 
+    /// Declares `V::default()` as the identity/origin of vertex type `V`: the estimate of a
+    /// vertex created by [`ReadOptions::create_missing_vertices`].
+    pub fn origin<V: Vertex + Default>(&mut self) -> &mut Self {
+        self.origins
+            .insert(std::any::type_name::<V>(), create_origin_vertex::<V>);
+        self
+    }
+
     /// Every type graphopt-types ships.
     pub fn standard() -> Self {
         let mut t = Self::empty();
         crate::register_g2o_tags(&mut t);
+        t.origin::<crate::VertexSE2>()
+            .origin::<crate::VertexPointXY>()
+            .origin::<crate::VertexSE3>()
+            .origin::<crate::VertexPointXYZ>()
+            .origin::<crate::slam3d::VertexSE3Expmap>();
         t
     }
 }
@@ -292,7 +343,52 @@ impl G2oGraph {
         tags: &Tags,
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<Self, ParseError> {
+        Self::parse_impl(bytes, tags, ReadOptions::default(), progress)
+    }
+
+    /// Reads a g2o file with the standard tag table and the given options.
+    pub fn read_with(path: &Path, options: ReadOptions) -> Result<Self, ReadError> {
+        let text = std::fs::read(path).map_err(|source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_bytes_with(&text, &Tags::standard(), options).map_err(|error| {
+            ReadError::Parse {
+                path: path.to_path_buf(),
+                error,
+            }
+        })
+    }
+
+    /// [`parse_bytes`](Self::parse_bytes) with options, e.g. to read edges-only files:
+    ///
+    /// ```
+    /// use graphopt_types::io::g2o::{G2oGraph, ReadOptions, Tags};
+    /// let text = "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n";
+    /// assert!(G2oGraph::parse(text).is_err());
+    /// let options = ReadOptions { create_missing_vertices: true };
+    /// let g = G2oGraph::parse_bytes_with(text.as_bytes(), &Tags::standard(), options).unwrap();
+    /// assert_eq!(g.created_vertices, [0, 1]);
+    /// assert!(g.graph.is_fixed(g.by_id[&0]));
+    /// ```
+    pub fn parse_bytes_with(
+        bytes: &[u8],
+        tags: &Tags,
+        options: ReadOptions,
+    ) -> Result<Self, ParseError> {
+        Self::parse_impl(bytes, tags, options, &mut |_, _| {})
+    }
+
+    fn parse_impl(
+        bytes: &[u8],
+        tags: &Tags,
+        options: ReadOptions,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ParseError> {
         let mut g = G2oGraph::new();
+        if options.create_missing_vertices {
+            g.missing = Some(tags.origins.clone());
+        }
         let mut fix: Vec<(usize, i64, String, usize)> = Vec::new();
         let total = bytes.len() as u64;
         let step = (total / 100).max(1);
@@ -353,6 +449,12 @@ impl G2oGraph {
                 ),
             })?;
             g.graph.set_fixed(v, true);
+        }
+        g.missing = None;
+        if g.graph.num_fixed() == 0 {
+            if let Some(first) = g.created_vertices.first() {
+                g.graph.set_fixed(g.by_id[first], true);
+            }
         }
         progress(total, total);
         Ok(g)

@@ -1,0 +1,171 @@
+//! Rotation-first global initialization in 2D (LAGO-style: Carlone et al., "A fast and
+//! accurate approximation for planar pose graph optimization", 2014).
+//!
+//! 1. **Orientations.** A shortest-path tree from the fixed poses gives each pose an
+//!    *unwrapped* angle `θ̃` (measured angle increments summed along the tree, never wrapped).
+//!    Each edge `(i, j)` measuring `Δθ` is regularized to `δ = Δθ + 2π kᵢⱼ`,
+//!    `kᵢⱼ = round((θ̃ⱼ − θ̃ᵢ − Δθ) / 2π)` (zero on tree edges), which removes the wrap-around of
+//!    loop closures. Then `min Σ wᵢⱼ (θⱼ − θᵢ − δᵢⱼ)²` is linear, with `wᵢⱼ = 1 / Σ_θθ`
+//!    (`Σ = Ω⁻¹`, or `Ω_θθ` if `Ω` is singular); the fixed poses keep their angle.
+//! 2. **Positions** given the orientations: the edge error's translation part
+//!    `R_zᵀ(Rᵢᵀ(tⱼ − tᵢ) − t_z)` is linear in the positions, so
+//!    `min Σ (tⱼ − tᵢ − Rᵢ t_z)ᵀ Wᵢⱼ (tⱼ − tᵢ − Rᵢ t_z)` with `Wᵢⱼ = Rᵢ R_z Ω_tt R_zᵀ Rᵢᵀ`, and
+//!    likewise for landmarks seen from a pose (`p − tᵢ = Rᵢ z`, `W = Rᵢ Ω Rᵢᵀ`).
+//!
+//! Both are sparse linear least-squares problems solved by the faer sparse Cholesky.
+//! Vertices the tree does not reach keep their estimate.
+
+use std::f64::consts::PI;
+
+use graphopt_core::Graph;
+use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
+
+use super::linear::{solve, Relation};
+use super::spanning_tree::{tree, Families, LinkKind};
+use super::InitError;
+use crate::se2::SE2;
+use crate::slam2d::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2};
+
+/// Rotation-first global initialization of every 2D pose and landmark reached from the fixed
+/// poses (see the module docs). Returns the number of vertices whose estimate was set.
+///
+/// ```
+/// use graphopt_core::{Graph, nalgebra::Matrix3};
+/// use graphopt_types::{init, EdgeSE2, VertexSE2, SE2};
+/// let mut g = Graph::new();
+/// let v: Vec<_> = (0..3).map(|_| g.add_vertex(VertexSE2::default())).collect();
+/// g.set_fixed(v[0], true);
+/// let z = SE2::new(1.0, 0.0, 2.0 * std::f64::consts::PI / 3.0);
+/// for k in 0..3 {
+///     g.add_edge(EdgeSE2::new(v[k], v[(k + 1) % 3], z, Matrix3::identity())).unwrap();
+/// }
+/// assert_eq!(init::global_2d(&mut g).unwrap(), 2);
+/// assert!(g.chi2() < 1e-20);
+/// ```
+pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
+    let families = Families {
+        planar: true,
+        spatial: false,
+    };
+    let t = tree(graph, families);
+    let n = graph.num_vertices();
+    let known_vertex = |graph: &Graph, v: usize| {
+        t.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range"))
+    };
+
+    // 1. Orientations: unwrapped tree angles, regularized edges, one linear solve.
+    let mut unwrapped = vec![0.0; n];
+    for &v in &t.order {
+        match t.parent[v] {
+            Some(l) if !t.is_root[v] => {
+                if let LinkKind::Se2 { edge, forward } = l.kind {
+                    let dtheta = graph.edges_of::<EdgeSE2, 3, 6>()[edge].measurement.theta;
+                    unwrapped[v] = unwrapped[l.from] + if forward { dtheta } else { -dtheta };
+                }
+            }
+            _ => {
+                if let Some(p) = graph.typed::<VertexSE2>(graph.any_vertex(v).expect("in range")) {
+                    unwrapped[v] = graph.vertex(p).0.theta;
+                }
+            }
+        }
+    }
+    let is_pose = |graph: &Graph, v: usize| {
+        graph.is_type::<VertexSE2>(graph.any_vertex(v).expect("in range"))
+    };
+    let mut angle_known: Vec<Option<Vector1<f64>>> = vec![Some(Vector1::zeros()); n];
+    for &v in &t.order {
+        if is_pose(graph, v) && !known_vertex(graph, v) {
+            angle_known[v] = None;
+        } else {
+            angle_known[v] = Some(Vector1::new(unwrapped[v]));
+        }
+    }
+    let edges = graph.edges_of::<EdgeSE2, 3, 6>();
+    let mut relations = Vec::with_capacity(edges.len());
+    for e in edges {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if !(t.reached[i] && t.reached[j]) {
+            continue;
+        }
+        let dtheta = e.measurement.theta;
+        let k = ((unwrapped[j] - unwrapped[i] - dtheta) / (2.0 * PI)).round();
+        let w = match e.information.try_inverse() {
+            Some(cov) if cov[(2, 2)] > 0.0 => 1.0 / cov[(2, 2)],
+            _ => e.information[(2, 2)],
+        };
+        if !(w.is_finite() && w > 0.0) {
+            continue;
+        }
+        relations.push(Relation {
+            i,
+            j,
+            a: Matrix1::identity(),
+            c: Vector1::new(dtheta + 2.0 * PI * k),
+            w: Matrix1::new(w),
+        });
+    }
+    let theta: Vec<f64> = solve(&angle_known, &relations)?
+        .iter()
+        .map(|x| x[0])
+        .collect();
+
+    // 2. Positions given the orientations.
+    let rotation = |v: usize| SE2::new(0.0, 0.0, theta[v]).rotation();
+    let mut pos_known: Vec<Option<Vector2<f64>>> = vec![Some(Vector2::zeros()); n];
+    for &v in &t.order {
+        let any = graph.any_vertex(v).expect("in range");
+        if !known_vertex(graph, v) {
+            pos_known[v] = None;
+        } else if let Some(p) = graph.typed::<VertexSE2>(any) {
+            pos_known[v] = Some(graph.vertex(p).0.t);
+        } else if let Some(p) = graph.typed::<VertexPointXY>(any) {
+            pos_known[v] = Some(graph.vertex(p).0);
+        }
+    }
+    let mut relations = Vec::new();
+    for e in graph.edges_of::<EdgeSE2, 3, 6>() {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if t.reached[i] && t.reached[j] {
+            let r = rotation(i) * e.measurement.rotation();
+            let omega: Matrix2<f64> = e.information.fixed_view::<2, 2>(0, 0).into_owned();
+            relations.push(Relation {
+                i,
+                j,
+                a: Matrix2::identity(),
+                c: rotation(i) * e.measurement.t,
+                w: r * omega * r.transpose(),
+            });
+        }
+    }
+    for e in graph.edges_of::<EdgeSE2PointXY, 2, 5>() {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if t.reached[i] && t.reached[j] {
+            let r = rotation(i);
+            relations.push(Relation {
+                i,
+                j,
+                a: Matrix2::identity(),
+                c: r * e.measurement,
+                w: r * e.information * r.transpose(),
+            });
+        }
+    }
+    // Vertices outside the tree take no part: they are "known" and in no relation.
+    let positions = solve(&pos_known, &relations)?;
+
+    let mut set = 0;
+    for &v in &t.order {
+        if known_vertex(graph, v) {
+            continue;
+        }
+        let any = graph.any_vertex(v).expect("in range");
+        if let Some(p) = graph.typed::<VertexSE2>(any) {
+            *graph.vertex_mut(p) = VertexSE2(SE2::new(positions[v].x, positions[v].y, theta[v]));
+        } else if let Some(p) = graph.typed::<VertexPointXY>(any) {
+            *graph.vertex_mut(p) = VertexPointXY(positions[v]);
+        }
+        set += 1;
+    }
+    Ok(set)
+}

@@ -1,0 +1,178 @@
+//! Rotation-first global initialization in 3D by chordal relaxation (Martinec & Pajdla 2007;
+//! Carlone et al., "Initialization techniques for 3D SLAM", ICRA 2015).
+//!
+//! 1. **Rotations.** Each edge `(i, j)` measuring `Z = Xᵢ⁻¹ Xⱼ` says `Rⱼ = Rᵢ R_z`. Relaxing
+//!    `Rᵢ ∈ SO(3)` to any 3×3 matrix (9 unknowns per pose) makes
+//!    `min Σ wᵢⱼ ‖Rⱼ − Rᵢ R_z‖²_F` linear: row `k` of `Rⱼ` is `R_zᵀ` times row `k` of `Rᵢ`.
+//!    The weight is `wᵢⱼ = trace(Ω_qq) / 12`: the error's rotational part is a quaternion vector
+//!    (half the angle), so `Ω_qq / 4` is the information of the angle, per axis. The fixed poses
+//!    keep their rotation. Each solution is projected to the nearest rotation by SVD:
+//!    `M = U S Vᵀ ↦ U diag(1, 1, det(U Vᵀ)) Vᵀ`.
+//! 2. **Translations** given the rotations: the error's translation part
+//!    `R_zᵀ(Rᵢᵀ(tⱼ − tᵢ) − t_z)` is linear, so
+//!    `min Σ (tⱼ − tᵢ − Rᵢ t_z)ᵀ Wᵢⱼ (…)`, `Wᵢⱼ = Rᵢ R_z Ω_tt R_zᵀ Rᵢᵀ`; a landmark seen through a
+//!    sensor offset `P` gives `p − tᵢ = Rᵢ (P z)` with `W = Rᵢ P_R Ω P_Rᵀ Rᵢᵀ`.
+//!
+//! Both are sparse linear least-squares problems solved by the faer sparse Cholesky.
+//! Vertices that the tree from the fixed poses does not reach keep their estimate.
+
+use graphopt_core::Graph;
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+
+use super::linear::{solve, Relation};
+use super::spanning_tree::{tree, Families};
+use super::InitError;
+use crate::se3::SE3;
+use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
+
+fn rows(r: &Matrix3<f64>) -> SVector<f64, 9> {
+    SVector::<f64, 9>::from_iterator((0..3).flat_map(|k| (0..3).map(move |c| r[(k, c)])))
+}
+
+/// The rotation nearest (in the Frobenius norm) to the 3×3 matrix with the given rows.
+fn project(x: &SVector<f64, 9>) -> Matrix3<f64> {
+    let m = Matrix3::from_fn(|k, c| x[3 * k + c]);
+    let svd = m.svd(true, true);
+    let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v_t requested"));
+    let d = (u * v_t).determinant().signum();
+    u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * v_t
+}
+
+/// Rotation-first global initialization of every 3D pose and landmark reached from the fixed
+/// poses (see the module docs). Returns the number of vertices whose estimate was set.
+///
+/// ```
+/// use graphopt_core::{Graph, nalgebra::{Matrix6, UnitQuaternion, Vector3}};
+/// use graphopt_types::{init, EdgeSE3, VertexSE3, SE3};
+/// let mut g = Graph::new();
+/// let v: Vec<_> = (0..4).map(|_| g.add_vertex(VertexSE3::default())).collect();
+/// g.set_fixed(v[0], true);
+/// let z = SE3::new(Vector3::new(1.0, 0.0, 0.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 1.5707963267948966));
+/// for k in 0..4 {
+///     g.add_edge(EdgeSE3::new(v[k], v[(k + 1) % 4], z, Matrix6::identity())).unwrap();
+/// }
+/// assert_eq!(init::global_3d(&mut g).unwrap(), 3);
+/// assert!(g.chi2() < 1e-20);
+/// ```
+pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
+    let families = Families {
+        planar: false,
+        spatial: true,
+    };
+    let t = tree(graph, families);
+    let n = graph.num_vertices();
+    let known: Vec<bool> = (0..n)
+        .map(|v| {
+            !t.reached[v] || t.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range"))
+        })
+        .collect();
+    let pose = |graph: &Graph, v: usize| {
+        graph
+            .typed::<VertexSE3>(graph.any_vertex(v).expect("in range"))
+            .map(|p| graph.vertex(p).0)
+    };
+
+    // 1. Relaxed rotations, then projection to SO(3).
+    let rot_known: Vec<Option<SVector<f64, 9>>> = (0..n)
+        .map(|v| match (known[v], pose(graph, v)) {
+            (false, Some(_)) => None,
+            (_, Some(x)) => Some(rows(&x.rotation_matrix())),
+            (_, None) => Some(SVector::zeros()),
+        })
+        .collect();
+    let mut relations = Vec::new();
+    for e in graph.edges_of::<EdgeSE3, 6, 12>() {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if !(t.reached[i] && t.reached[j]) {
+            continue;
+        }
+        let w = e.information.fixed_view::<3, 3>(3, 3).trace() / 12.0;
+        let w = if w.is_finite() && w > 0.0 {
+            w
+        } else {
+            e.information.trace() * 1e-6
+        };
+        let zt = e.measurement.rotation_matrix().transpose();
+        let mut a = SMatrix::<f64, 9, 9>::zeros();
+        for k in 0..3 {
+            a.fixed_view_mut::<3, 3>(3 * k, 3 * k).copy_from(&zt);
+        }
+        relations.push(Relation {
+            i,
+            j,
+            a,
+            c: SVector::zeros(),
+            w: SMatrix::<f64, 9, 9>::from_diagonal_element(w),
+        });
+    }
+    let relaxed = solve(&rot_known, &relations)?;
+    let rotation: Vec<Matrix3<f64>> = (0..n)
+        .map(|v| match (known[v], pose(graph, v)) {
+            (true, Some(x)) => x.rotation_matrix(),
+            (false, Some(_)) => project(&relaxed[v]),
+            _ => Matrix3::identity(),
+        })
+        .collect();
+
+    // 2. Translations (and landmarks) given the rotations.
+    let pos_known: Vec<Option<Vector3<f64>>> = (0..n)
+        .map(|v| {
+            if !known[v] {
+                return None;
+            }
+            let any = graph.any_vertex(v).expect("in range");
+            Some(match (pose(graph, v), graph.typed::<VertexPointXYZ>(any)) {
+                (Some(x), _) => x.translation(),
+                (None, Some(p)) => graph.vertex(p).0,
+                (None, None) => Vector3::zeros(),
+            })
+        })
+        .collect();
+    let mut relations = Vec::new();
+    for e in graph.edges_of::<EdgeSE3, 6, 12>() {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if t.reached[i] && t.reached[j] {
+            let r = rotation[i] * e.measurement.rotation_matrix();
+            let omega: Matrix3<f64> = e.information.fixed_view::<3, 3>(0, 0).into_owned();
+            relations.push(Relation {
+                i,
+                j,
+                a: Matrix3::identity(),
+                c: rotation[i] * e.measurement.translation(),
+                w: r * omega * r.transpose(),
+            });
+        }
+    }
+    for e in graph.edges_of::<EdgeSE3PointXYZ, 3, 9>() {
+        let (i, j) = (e.ids.0.index(), e.ids.1.index());
+        if t.reached[i] && t.reached[j] {
+            let r = rotation[i] * e.offset.rotation_matrix();
+            relations.push(Relation {
+                i,
+                j,
+                a: Matrix3::identity(),
+                c: rotation[i] * e.offset.transform(&e.measurement),
+                w: r * e.information * r.transpose(),
+            });
+        }
+    }
+    let positions = solve(&pos_known, &relations)?;
+
+    let mut set = 0;
+    for v in 0..n {
+        if known[v] {
+            continue;
+        }
+        let any = graph.any_vertex(v).expect("in range");
+        if let Some(p) = graph.typed::<VertexSE3>(any) {
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                rotation[v],
+            ));
+            *graph.vertex_mut(p) = VertexSE3(SE3::new(positions[v], q));
+        } else if let Some(p) = graph.typed::<VertexPointXYZ>(any) {
+            *graph.vertex_mut(p) = VertexPointXYZ(positions[v]);
+        }
+        set += 1;
+    }
+    Ok(set)
+}
