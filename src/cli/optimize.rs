@@ -51,6 +51,19 @@ pub struct Args {
     /// files: vertices that no line defines are created at the origin.
     #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "global")]
     guess: Option<graphopt_types::init::Guess>,
+    /// Robust kernel on every edge: huber, pseudohuber, cauchy, gemanmcclure, welsch, fair,
+    /// tukey, saturated or dcs (case-insensitive), e.g. `cauchy:2`. WIDTH is in units of the
+    /// whitened error norm √(eᵀΩe) (standard deviations), default 1 as g2o.
+    #[arg(long, value_name = "NAME[:WIDTH]", value_parser = graphopt_core::robust::parse_kernel)]
+    robust_kernel: Option<std::sync::Arc<dyn graphopt_core::RobustKernel>>,
+    /// Apply --robust-kernel only to edges between non-consecutive ids, |i − j| ≠ 1 (loop
+    /// closures, landmarks; not odometry nor priors), as g2o's -nonSequential.
+    #[arg(long, requires = "robust_kernel")]
+    robust_non_sequential: bool,
+    /// Marginal covariances of these vertex ids (file ids), comma-separated, at the solution, in
+    /// each vertex's tangent (oplus) coordinates: in the stats JSON as "marginals", else printed.
+    #[arg(long, value_delimiter = ',', value_name = "ID,...")]
+    marginals: Vec<i64>,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -137,6 +150,21 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
     if let Some(guess) = args.guess {
         apply_guess(&mut g, guess, &name, args.quiet)?;
     }
+    if let Some(kernel) = &args.robust_kernel {
+        // g2o's -nonSequential: edges of two or more vertices whose first two ids differ by
+        // other than 1.
+        let (ids, non_seq) = (&g.file_ids, args.robust_non_sequential);
+        let n = g.graph.set_robust_kernel_where(Some(kernel.clone()), |vs| {
+            !non_seq || (vs.len() >= 2 && (ids[vs[0].index()] - ids[vs[1].index()]).abs() != 1)
+        });
+        if !args.quiet {
+            eprintln!(
+                "robust kernel {} on {n} of {} edges",
+                kernel.name(),
+                g.graph.num_edges()
+            );
+        }
+    }
     let options = Options {
         algorithm: args.algorithm,
         solver: args.solver,
@@ -178,9 +206,23 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             summary.algorithm,
             summary.solver
         );
+        if g.graph.has_robust_kernels() {
+            println!(
+                "robust chi2 (the objective) {:.6} -> {:.6}",
+                summary.initial_robust_chi2, summary.final_robust_chi2
+            );
+        }
+    }
+    let marginals = marginals_json(&g, &args.marginals, &name)?;
+    if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
+        let text = serde_json::to_string_pretty(m).expect("json");
+        println!("marginal covariances: {text}");
     }
     if let Some(path) = &args.stats {
-        let json = stats_json(&g, &summary);
+        let mut json = stats_json(&g, &summary);
+        if let Some(m) = marginals {
+            json["marginals"] = m;
+        }
         write_atomic(
             path,
             serde_json::to_string_pretty(&json)
@@ -200,6 +242,36 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// `--marginals`: `{"ID": [[row], ...]}`, the covariance blocks at the current estimate.
+fn marginals_json(
+    g: &G2oGraph,
+    ids: &[i64],
+    name: &str,
+) -> Result<Option<serde_json::Value>, Failure> {
+    if ids.is_empty() {
+        return Ok(None);
+    }
+    let vs = ids
+        .iter()
+        .map(|id| {
+            g.by_id.get(id).copied().ok_or_else(|| {
+                (
+                    EXIT_INPUT,
+                    format!("--marginals {id}: no vertex with this id in {name}"),
+                )
+            })
+        })
+        .collect::<Result<Vec<_>, Failure>>()?;
+    let cov = graphopt_core::marginals::covariances(&g.graph, &vs, &[])
+        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: --marginals: {e}")))?;
+    let mut map = serde_json::Map::new();
+    for (id, m) in ids.iter().zip(&cov.blocks) {
+        let rows: Vec<Vec<f64>> = m.row_iter().map(|r| r.iter().copied().collect()).collect();
+        map.insert(id.to_string(), serde_json::json!(rows));
+    }
+    Ok(Some(serde_json::Value::Object(map)))
 }
 
 /// `--guess`: reads `path` creating the vertices that edges refer to but no line defines.
@@ -256,6 +328,8 @@ fn stats_json(g: &G2oGraph, s: &Summary) -> serde_json::Value {
         "edges": g.graph.num_edges(),
         "initial_chi2": s.initial_chi2,
         "final_chi2": s.final_chi2,
+        "initial_robust_chi2": s.initial_robust_chi2,
+        "final_robust_chi2": s.final_robust_chi2,
         "iterations": s.iterations,
         "stop_reason": s.stop_reason.as_str(),
         "seconds": s.seconds,
