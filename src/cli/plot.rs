@@ -72,6 +72,7 @@ impl Projection {
     }
 }
 
+/// Arguments of `graphopt plot`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Graph to draw (g2o): the initial estimate, or the only graph drawn.
@@ -240,13 +241,13 @@ impl MapView {
     /// One line describing what is drawn.
     fn describe(&self) -> String {
         let mut s = format!(
-            "{} poses, {} odometry edges, {} loop closures",
-            self.poses.len(),
-            self.odometry,
-            self.closures.len()
+            "{}, {}, {}",
+            count(self.poses.len(), "pose"),
+            count(self.odometry, "odometry edge"),
+            count(self.closures.len(), "loop closure")
         );
         if !self.landmarks.is_empty() {
-            s.push_str(&format!(", {} landmarks", self.landmarks.len()));
+            s.push_str(&format!(", {}", count(self.landmarks.len(), "landmark")));
         }
         s
     }
@@ -275,6 +276,26 @@ fn bounds(points: impl Iterator<Item = [f64; 2]>) -> ([f64; 2], [f64; 2]) {
         hi[k] += pad;
     }
     (lo, hi)
+}
+
+/// A tick label with as many decimals as the axis span needs, and no `-0`.
+fn tick_label(v: f64, span: f64) -> String {
+    let step = (span / 10.0).abs().max(1e-12);
+    let decimals = (-step.log10().floor()).clamp(0.0, 12.0) as usize;
+    let text = format!("{v:.decimals$}");
+    match text.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => text,
+    }
+}
+
+/// `n thing` or `n things`.
+fn count(n: usize, thing: &str) -> String {
+    if n == 1 {
+        format!("1 {thing}")
+    } else {
+        format!("{n} {thing}s")
+    }
 }
 
 /// Renders the map of `main` (and of `before` beneath it, in grey) as an SVG document.
@@ -314,10 +335,14 @@ pub fn render_map(
             .y_label_area_size(Y_LABELS)
             .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])
             .map_err(drawing_error)?;
+        let x_label = |v: &f64| tick_label(*v, hi[0] - lo[0]);
+        let y_label = |v: &f64| tick_label(*v, hi[1] - lo[1]);
         chart
             .configure_mesh()
             .x_desc(main.axes.0)
             .y_desc(main.axes.1)
+            .x_label_formatter(&x_label)
+            .y_label_formatter(&y_label)
             .bold_line_style(BLACK.mix(0.12))
             .light_line_style(BLACK.mix(0.04))
             .draw()
@@ -416,7 +441,7 @@ fn draw_landmarks(
         .draw_series(
             landmarks
                 .iter()
-                .map(|p| TriangleMarker::new((p[0], p[1]), 4, color.filled())),
+                .map(|p| TriangleMarker::new((p[0], p[1]), 5, color.filled())),
         )
         .map_err(drawing_error)?;
     if let Some(label) = label {
@@ -598,6 +623,7 @@ fn file_name(path: &Path) -> String {
         .unwrap_or_else(|| path.display().to_string())
 }
 
+/// Runs `graphopt plot`.
 pub fn run(args: Args) -> Result<(), Failure> {
     if let Some(stats) = &args.stats {
         let points = read_stats(stats)?;
