@@ -64,6 +64,9 @@ pub struct Options {
     /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex of the largest
     /// dimension (as g2o's command-line tool does) and report it in the summary.
     pub fix_gauge: bool,
+    /// Accept unanchored components: their gauge directions are left to LM's damping (as Ceres
+    /// and GTSAM do for bundle adjustment). Gauss-Newton then reports a singular system.
+    pub free_gauge: bool,
 }
 
 impl Default for Options {
@@ -76,6 +79,7 @@ impl Default for Options {
             gradient_tolerance: 1e-12,
             step_tolerance: 1e-14,
             fix_gauge: true,
+            free_gauge: false,
         }
     }
 }
@@ -228,7 +232,11 @@ impl Optimizer {
         if graph.num_edges() == 0 {
             return Err(OptimizeError::NoEdges);
         }
-        let gauge_fixed = self.anchor(graph)?;
+        let gauge_fixed = if self.options.free_gauge {
+            None
+        } else {
+            self.anchor(graph)?
+        };
         let solver = self
             .solver
             .take()

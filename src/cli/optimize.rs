@@ -12,9 +12,13 @@ use super::{Failure, EXIT_INPUT, EXIT_OPTIMIZE, EXIT_OUTPUT};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Input graph (g2o). Without it, a simulated 2D world is optimized.
+    /// Input graph: g2o, or a BAL bundle-adjustment problem (detected by content). Without it,
+    /// a simulated 2D world is optimized.
     input: Option<PathBuf>,
-    /// Write the optimized graph here (g2o format).
+    /// Input format; detected from the content when not given.
+    #[arg(long, value_enum)]
+    format: Option<Format>,
+    /// Write the optimized graph here (in the input's format: g2o or BAL).
     #[arg(short = 'o', long)]
     output: Option<PathBuf>,
     /// Maximum number of iterations.
@@ -23,9 +27,10 @@ pub struct Args {
     /// Step policy: gn, lm or dogleg.
     #[arg(long, default_value = "lm")]
     algorithm: AlgorithmKind,
-    /// Linear solver: cholesky, dense or pcg.
-    #[arg(long, default_value = "cholesky")]
-    solver: SolverKind,
+    /// Linear solver: cholesky, dense, pcg or schur (Schur complement on the points, then sparse
+    /// Cholesky). Default: schur for BAL problems, cholesky otherwise.
+    #[arg(long)]
+    solver: Option<SolverKind>,
     /// Hold these vertex ids (file ids) fixed, comma-separated.
     #[arg(long, value_delimiter = ',')]
     fix: Vec<i64>,
@@ -64,6 +69,15 @@ pub struct Args {
     /// each vertex's tangent (oplus) coordinates: in the stats JSON as "marginals", else printed.
     #[arg(long, value_delimiter = ',', value_name = "ID,...")]
     marginals: Vec<i64>,
+}
+
+/// File formats `optimize` reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// g2o text format.
+    G2o,
+    /// Bundle Adjustment in the Large (`problem-*.txt`).
+    Bal,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -115,6 +129,11 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
 }
 
 fn run_inner(args: &Args) -> Result<(), Failure> {
+    if let Some(path) = &args.input {
+        if input_format(args, path)? == Format::Bal {
+            return run_bal(args, path);
+        }
+    }
     let (mut g, name) = load(args)?;
     for id in &args.fix {
         let v = *g.by_id.get(id).ok_or_else(|| {
@@ -167,7 +186,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
     }
     let options = Options {
         algorithm: args.algorithm,
-        solver: args.solver,
+        solver: args.solver.unwrap_or(SolverKind::Cholesky),
         max_iterations: args.max_iterations,
         relative_tolerance: args.rel_tol,
         ..Options::default()
@@ -177,6 +196,50 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         .plot
         .as_ref()
         .map(|_| super::plot::MapView::new(&g, super::plot::Projection::Xy));
+    let summary = optimize_and_report(args, options, &mut g.graph, &name)?;
+    let marginals = marginals_json(&g, &args.marginals, &name)?;
+    if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
+        let text = serde_json::to_string_pretty(m).expect("json");
+        println!("marginal covariances: {text}");
+    }
+    write_stats(args, &g.graph, &summary, marginals)?;
+    if let Some(path) = &args.output {
+        write_output(&g, path, args.quiet)?;
+    }
+    if let (Some(path), Some(before)) = (&args.plot, &plot_before) {
+        let after = super::plot::MapView::new(&g, super::plot::Projection::Xy);
+        super::plot::write_map(path, &after, Some(before), &name)?;
+        if !args.quiet {
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// The format of the input: `--format`, or detected from the first line.
+fn input_format(args: &Args, path: &Path) -> Result<Format, Failure> {
+    if let Some(f) = args.format {
+        return Ok(f);
+    }
+    use std::io::Read;
+    let mut head = vec![0u8; 4096];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .map_err(|e| (EXIT_INPUT, format!("{}: {e}", path.display())))?;
+    Ok(if graphopt_types::io::bal::looks_like_bal(&head[..n]) {
+        Format::Bal
+    } else {
+        Format::G2o
+    })
+}
+
+/// Runs the optimizer with per-iteration lines and a summary line.
+fn optimize_and_report(
+    args: &Args,
+    options: Options,
+    graph: &mut graphopt_core::Graph,
+    name: &str,
+) -> Result<Summary, Failure> {
     let quiet = args.quiet;
     let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
         if !quiet {
@@ -191,7 +254,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         }
     });
     let summary = optimizer
-        .optimize(&mut g.graph)
+        .optimize(graph)
         .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
     if !args.quiet {
         println!(
@@ -206,42 +269,14 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             summary.algorithm,
             summary.solver
         );
-        if g.graph.has_robust_kernels() {
+        if graph.has_robust_kernels() {
             println!(
                 "robust chi2 (the objective) {:.6} -> {:.6}",
                 summary.initial_robust_chi2, summary.final_robust_chi2
             );
         }
     }
-    let marginals = marginals_json(&g, &args.marginals, &name)?;
-    if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
-        let text = serde_json::to_string_pretty(m).expect("json");
-        println!("marginal covariances: {text}");
-    }
-    if let Some(path) = &args.stats {
-        let mut json = stats_json(&g, &summary);
-        if let Some(m) = marginals {
-            json["marginals"] = m;
-        }
-        write_atomic(
-            path,
-            serde_json::to_string_pretty(&json)
-                .expect("json")
-                .as_bytes(),
-        )
-        .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-    }
-    if let Some(path) = &args.output {
-        write_output(&g, path, args.quiet)?;
-    }
-    if let (Some(path), Some(before)) = (&args.plot, &plot_before) {
-        let after = super::plot::MapView::new(&g, super::plot::Projection::Xy);
-        super::plot::write_map(path, &after, Some(before), &name)?;
-        if !args.quiet {
-            eprintln!("wrote {}", path.display());
-        }
-    }
-    Ok(())
+    Ok(summary)
 }
 
 /// `--marginals`: `{"ID": [[row], ...]}`, the covariance blocks at the current estimate.
@@ -272,6 +307,80 @@ fn marginals_json(
         map.insert(id.to_string(), serde_json::json!(rows));
     }
     Ok(Some(serde_json::Value::Object(map)))
+}
+
+fn write_stats(
+    args: &Args,
+    graph: &graphopt_core::Graph,
+    summary: &Summary,
+    marginals: Option<serde_json::Value>,
+) -> Result<(), Failure> {
+    if let Some(path) = &args.stats {
+        let mut json = stats_json(graph, summary);
+        if let Some(m) = marginals {
+            json["marginals"] = m;
+        }
+        write_atomic(
+            path,
+            serde_json::to_string_pretty(&json)
+                .expect("json")
+                .as_bytes(),
+        )
+        .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// A BAL problem: points are marginalized (Schur complement by default), chi2 is the sum of
+/// squared reprojection errors, `-o` writes BAL.
+fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
+    let t = Instant::now();
+    let mut p =
+        graphopt_types::io::bal::BalProblem::read(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+    let name = path.display().to_string();
+    if !args.quiet {
+        eprintln!(
+            "read {name} (BAL): {} cameras, {} points, {} observations in {:.3} s",
+            p.cameras.len(),
+            p.points.len(),
+            p.num_observations(),
+            t.elapsed().as_secs_f64()
+        );
+    }
+    if !args.fix.is_empty() {
+        for &c in &args.fix {
+            let id = usize::try_from(c)
+                .ok()
+                .and_then(|c| p.cameras.get(c).copied())
+                .ok_or_else(|| {
+                    (
+                        EXIT_INPUT,
+                        format!("--fix {c}: no camera with this index in {name}"),
+                    )
+                })?;
+            p.graph.set_fixed(id, true);
+        }
+    }
+    let options = Options {
+        algorithm: args.algorithm,
+        solver: args.solver.unwrap_or(SolverKind::Schur),
+        max_iterations: args.max_iterations,
+        relative_tolerance: args.rel_tol,
+        // BAL has no gauge-fixing convention: the scene floats, as in Ceres and GTSAM; LM's
+        // damping handles the 7 free directions.
+        fix_gauge: false,
+        free_gauge: true,
+        ..Options::default()
+    };
+    let summary = optimize_and_report(args, options, &mut p.graph, &name)?;
+    write_stats(args, &p.graph, &summary, None)?;
+    if let Some(out) = &args.output {
+        p.write(out).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+        if !args.quiet {
+            eprintln!("wrote {}", out.display());
+        }
+    }
+    Ok(())
 }
 
 /// `--guess`: reads `path` creating the vertices that edges refer to but no line defines.
@@ -322,10 +431,10 @@ fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
 }
 
 /// The stats JSON read by `../shared/bench/py/run_graphopt.py`: keep these field names.
-fn stats_json(g: &G2oGraph, s: &Summary) -> serde_json::Value {
+fn stats_json(graph: &graphopt_core::Graph, s: &Summary) -> serde_json::Value {
     serde_json::json!({
-        "vertices": g.graph.num_vertices(),
-        "edges": g.graph.num_edges(),
+        "vertices": graph.num_vertices(),
+        "edges": graph.num_edges(),
         "initial_chi2": s.initial_chi2,
         "final_chi2": s.final_chi2,
         "initial_robust_chi2": s.initial_robust_chi2,

@@ -269,8 +269,11 @@ impl LinearSolver for Schur {
         self.point_values.extend_from_slice(&values[prefix..]);
         let mut vinv_off = 0;
         let mut pair = 0;
-        let mut t = Vec::new();
+        // Per point: W gathered row-major into `w` (Σ d_a rows × d), then T = W V⁻¹.
+        let mut w: Vec<f64> = Vec::new();
+        let mut t: Vec<f64> = Vec::new();
         let mut cols = Vec::new();
+        let mut row_off = Vec::new();
         for p in &self.points {
             let d = p.dim;
             cols.clear();
@@ -281,43 +284,46 @@ impl LinearSolver for Schur {
                     column: Some(p.start),
                 });
             }
-            // T_a = W_a V⁻¹ for every camera a (d_a × d, row-major per camera).
-            t.clear();
-            let mut t_off = Vec::with_capacity(p.cameras.len());
+            let vinv = &*vinv;
+            row_off.clear();
+            w.clear();
             for &(a, wb) in &p.cameras {
-                let da = pattern.block_dim[a];
-                t_off.push(t.len());
-                for r in 0..da {
-                    for c in 0..d {
-                        let mut acc = 0.0;
-                        for k in 0..d {
-                            acc += values[cols[k] + wb + r] * vinv[c * d + k];
-                        }
-                        t.push(acc);
+                row_off.push(w.len() / d);
+                for r in 0..pattern.block_dim[a] {
+                    for &c in &cols {
+                        w.push(values[c + wb + r]);
                     }
                 }
             }
-            // S_ab −= T_a W_bᵀ for a ≤ b (by position; block order decides the stored side).
+            let rows = w.len() / d;
+            t.clear();
+            t.resize(w.len(), 0.0);
+            for r in 0..rows {
+                let wr = &w[r * d..(r + 1) * d];
+                let tr = &mut t[r * d..(r + 1) * d];
+                for (c, out) in tr.iter_mut().enumerate() {
+                    let vc = &vinv[c * d..(c + 1) * d];
+                    *out = wr.iter().zip(vc).map(|(x, y)| x * y).sum();
+                }
+            }
+            // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order).
             for (x, &(a, _)) in p.cameras.iter().enumerate() {
-                for (y, &(b, wb_b)) in p.cameras.iter().enumerate().skip(x) {
+                let da = pattern.block_dim[a];
+                let ta = &t[row_off[x] * d..(row_off[x] + da) * d];
+                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
                     let base = self.pair_base[pair];
                     pair += 1;
-                    let (da, db) = (pattern.block_dim[a], pattern.block_dim[b]);
-                    // Cameras are listed in increasing block order, so a ≤ b here.
-                    debug_assert!(a <= b);
-                    let ta = &t[t_off[x]..t_off[x] + da * d];
-                    let _ = y;
+                    let db = pattern.block_dim[b];
+                    let wbm = &w[row_off[y] * d..(row_off[y] + db) * d];
                     let bstart = self.s.block_start[b];
                     for cb in 0..db {
                         let start = self.s.col_ptr[bstart + cb] + base;
                         let rmax = if a == b { cb + 1 } else { da };
-                        // W_b[cb, k] = values[cols[k] + wb_b + cb]
-                        for ra in 0..rmax {
-                            let mut acc = 0.0;
-                            for k in 0..d {
-                                acc += ta[ra * d + k] * values[cols[k] + wb_b + cb];
-                            }
-                            self.s_values[start + ra] -= acc;
+                        let wrow = &wbm[cb * d..(cb + 1) * d];
+                        let out = &mut self.s_values[start..start + rmax];
+                        for (ra, o) in out.iter_mut().enumerate() {
+                            let trow = &ta[ra * d..(ra + 1) * d];
+                            *o -= trow.iter().zip(wrow).map(|(x, y)| x * y).sum::<f64>();
                         }
                     }
                 }
