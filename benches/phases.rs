@@ -3,6 +3,8 @@
 //!
 //! `cargo bench --bench phases`; datasets from `$GRAPHOPT_DATASETS` or `../shared/datasets`.
 
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};

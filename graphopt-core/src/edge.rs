@@ -82,7 +82,7 @@ pub fn numeric_jacobian<Ed, const E: usize, const D: usize>(
     x: <Ed::Vertices as VertexSet>::Refs<'_>,
 ) -> SMatrix<f64, E, D>
 where
-    Ed: Edge<E, D> + ?Sized,
+    Ed: Edge<E, D>,
 {
     numeric_jacobian_with::<Ed::Vertices, E, D>(x, NUMERIC_STEP, |x| edge.error(x))
 }

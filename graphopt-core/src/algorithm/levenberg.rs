@@ -116,7 +116,7 @@ impl Algorithm for LevenbergMarquardt {
             }
             lambda *= self.nu;
             self.nu *= 2.0;
-            if !(lambda < self.max_lambda) {
+            if lambda.is_nan() || lambda >= self.max_lambda {
                 break;
             }
         }

@@ -47,7 +47,7 @@ impl LinearSolver for DenseCholesky {
             .l_dirty()
             .diagonal()
             .iter()
-            .position(|d| !(d * d > epsilon) || !d.is_finite())
+            .position(|d| d.is_nan() || d * d <= epsilon || !d.is_finite())
         {
             return Err(SolverError::NotPositiveDefinite { column: Some(col) });
         }

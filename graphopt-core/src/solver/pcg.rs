@@ -121,7 +121,7 @@ impl LinearSolver for Pcg {
         while it < max_it {
             self.pattern.sym_matvec(&self.values, &p, &mut q);
             let pq = dot(&p, &q);
-            if !(pq > 0.0) {
+            if pq.is_nan() || pq <= 0.0 {
                 return Err(SolverError::NotPositiveDefinite { column: None });
             }
             let alpha = rz / pq;

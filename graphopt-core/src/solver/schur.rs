@@ -131,7 +131,7 @@ fn invert_block(
         for k in 0..j {
             s -= l[k * d + j] * l[k * d + j];
         }
-        if !(s > 0.0) || !s.is_finite() {
+        if s.is_nan() || s <= 0.0 || !s.is_finite() {
             return false;
         }
         let ljj = s.sqrt();
