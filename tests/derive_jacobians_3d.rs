@@ -1,0 +1,466 @@
+//! For the shipped 3D and bundle-adjustment edges of `graphopt-types` (`EdgeSE3`,
+//! `EdgeSE3Prior`, `EdgeSE3PointXYZ`, `EdgeSE3Expmap`, `EdgeProjectXYZ2UV`,
+//! `EdgeProjectXYZ2UVU`, `EdgeBalProjection`): the autodiff Jacobian of the same error declared
+//! with `#[derive(Edge)]` (`tests/support/ad_slam3d.rs`, `tests/support/ad_sba.rs`) agrees with
+//! the shipped analytic Jacobian to 1e-10 (relative to `max(1, max |J|)`), and both agree with
+//! central differences (of the shipped edge and of the mirror) to 1e-6, on 500 random states
+//! per edge. The mirrors are built from the shipped vertices' estimates and perturb through the
+//! same charts, so the Jacobians are compared entry by entry.
+//!
+//! Skipped states, as the 2D test skips the ±π cut of the angle:
+//! - quaternion-chart errors (`EdgeSE3`, `EdgeSE3Prior`): `|D.q.w| < 1e-3`, where the sign
+//!   choice `D.q.w ≥ 0` flips the error (a rotation of `D` within ≈ 2·10⁻³ rad of π);
+//! - `EdgeSE3Expmap`: an error rotation angle above `π − 1e-2`, where `log` jumps to the
+//!   antipodal rotation vector;
+//! - `EdgeBalProjection`: a camera rotation vector of norm above `π − 1e-2` (the same cut of
+//!   `Log` in the camera update).
+//!
+//! Projection states put the point in front of the camera (`z ∈ [1, 10]` for the pinhole,
+//! `Pz ∈ [−10, −2]` for BAL's camera looking down −z).
+
+#[path = "support/ad_sba.rs"]
+mod ad_sba;
+#[path = "support/ad_slam3d.rs"]
+mod ad_slam3d;
+
+use std::cell::Cell;
+
+use ad_sba::*;
+use ad_slam3d::*;
+use graphopt::core::nalgebra::{
+    Matrix2, Matrix3, Matrix6, Quaternion, SMatrix, SVector, UnitQuaternion, Vector2, Vector3,
+    Vector6,
+};
+use graphopt::core::{numeric_jacobian, Edge, Graph};
+use graphopt::types::se3::so3_log as so3_log_f64;
+use graphopt::types::{
+    CameraParameters, EdgeBalProjection, EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU, EdgeSE3,
+    EdgeSE3Expmap, EdgeSE3PointXYZ, EdgeSE3Prior, VertexBalCamera, VertexPointXYZ, VertexSE3,
+    VertexSE3Expmap, SE3,
+};
+
+const SAMPLES: usize = 500;
+/// Analytic vs autodiff, relative.
+const TOL_AD: f64 = 1e-10;
+/// Either vs central differences, relative.
+const TOL_NUM: f64 = 1e-6;
+
+/// xorshift64*: deterministic states with no extra dependency.
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let u = (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    }
+    fn vec3(&mut self, lo: f64, hi: f64) -> Vector3<f64> {
+        Vector3::new(
+            self.uniform(lo, hi),
+            self.uniform(lo, hi),
+            self.uniform(lo, hi),
+        )
+    }
+    /// A rotation uniform on SO(3) (rejection sampling in the unit 4-ball).
+    fn rotation(&mut self) -> UnitQuaternion<f64> {
+        loop {
+            let q = Quaternion::new(
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+            );
+            let n = q.norm();
+            if (0.1..=1.0).contains(&n) {
+                return UnitQuaternion::new_normalize(q);
+            }
+        }
+    }
+    fn pose(&mut self) -> SE3 {
+        SE3::new(self.vec3(-10.0, 10.0), self.rotation())
+    }
+    fn info6(&mut self) -> Matrix6<f64> {
+        Matrix6::from_diagonal(&Vector6::from_fn(|_, _| self.uniform(1.0, 100.0)))
+    }
+}
+
+fn rel_diff<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
+    (a - b).abs().max() / a.abs().max().max(1.0)
+}
+
+/// The largest deviations seen by one test, printed at its end (`--nocapture`).
+struct Worst {
+    name: &'static str,
+    checked: Cell<usize>,
+    skipped: Cell<usize>,
+    an_ad: Cell<f64>,
+    an_num: Cell<f64>,
+    ad_num: Cell<f64>,
+}
+
+impl Worst {
+    fn new(name: &'static str) -> Self {
+        Self {
+            name,
+            checked: Cell::new(0),
+            skipped: Cell::new(0),
+            an_ad: Cell::new(0.0),
+            an_num: Cell::new(0.0),
+            ad_num: Cell::new(0.0),
+        }
+    }
+
+    fn bump(cell: &Cell<f64>, v: f64) -> f64 {
+        cell.set(cell.get().max(v));
+        v
+    }
+
+    /// Errors equal; analytic ≈ autodiff to [`TOL_AD`]; both ≈ each numeric Jacobian to
+    /// [`TOL_NUM`].
+    #[track_caller]
+    fn check<const E: usize, const D: usize>(
+        &self,
+        (e_an, j_an): &(SVector<f64, E>, SMatrix<f64, E, D>),
+        (e_ad, j_ad): &(SVector<f64, E>, SMatrix<f64, E, D>),
+        numeric: &[SMatrix<f64, E, D>],
+    ) {
+        let de = (e_an - e_ad).abs().max() / e_an.abs().max().max(1.0);
+        assert!(de < 1e-12, "errors differ\n{e_an}{e_ad}");
+        let d = Self::bump(&self.an_ad, rel_diff(j_an, j_ad));
+        assert!(d < TOL_AD, "analytic vs autodiff: {d:e}\n{j_an}{j_ad}");
+        for n in numeric {
+            let d = Self::bump(&self.an_num, rel_diff(j_an, n));
+            assert!(d < TOL_NUM, "analytic vs numeric: {d:e}\n{j_an}{n}");
+            let d = Self::bump(&self.ad_num, rel_diff(j_ad, n));
+            assert!(d < TOL_NUM, "autodiff vs numeric: {d:e}\n{j_ad}{n}");
+        }
+        self.checked.set(self.checked.get() + 1);
+    }
+
+    fn skip(&self) {
+        self.skipped.set(self.skipped.get() + 1);
+    }
+}
+
+impl Drop for Worst {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            return;
+        }
+        eprintln!(
+            "{}: {} states ({} skipped), max rel. deviation analytic–autodiff {:.1e}, \
+             analytic–numeric {:.1e}, autodiff–numeric {:.1e}",
+            self.name,
+            self.checked.get(),
+            self.skipped.get(),
+            self.an_ad.get(),
+            self.an_num.get(),
+            self.ad_num.get()
+        );
+        assert!(
+            self.checked.get() >= SAMPLES * 9 / 10,
+            "{}: too many states skipped",
+            self.name
+        );
+    }
+}
+
+/// `|w|` of the quaternion of a transform.
+fn abs_w(t: &SE3) -> f64 {
+    t.rotation().w.abs()
+}
+
+#[test]
+fn edge_se3_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeSE3");
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    for _ in 0..SAMPLES {
+        let (xi, xj, z) = (rng.pose(), rng.pose(), rng.pose());
+        let info = rng.info6();
+        if abs_w(&(z.inverse() * xi.inverse() * xj)) < 1e-3 {
+            worst.skip();
+            continue;
+        }
+        let mut g = Graph::new();
+        let (vi, vj) = (VertexSE3(xi), VertexSE3(xj));
+        let shipped = EdgeSE3::new(g.add_vertex(vi), g.add_vertex(vj), z, info);
+        let (wi, wj) = (AdVertexSE3::from(&vi), AdVertexSE3::from(&vj));
+        let derived = AdEdgeSE3::new((g.add_vertex(wi), g.add_vertex(wj)), z, info);
+        assert_eq!(derived.information(), &info);
+        worst.check(
+            &shipped.linearize((&vi, &vj)),
+            &derived.linearize((&wi, &wj)),
+            &[
+                numeric_jacobian(&shipped, (&vi, &vj)),
+                numeric_jacobian(&derived, (&wi, &wj)),
+            ],
+        );
+    }
+}
+
+#[test]
+fn edge_se3_prior_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeSE3Prior");
+    let mut rng = Rng(0x94D0_49BB_1331_11EB);
+    for _ in 0..SAMPLES {
+        let (x, z, offset) = (rng.pose(), rng.pose(), rng.pose());
+        let info = rng.info6();
+        if abs_w(&(z.inverse() * x * offset)) < 1e-3 {
+            worst.skip();
+            continue;
+        }
+        let mut g = Graph::new();
+        let v = VertexSE3(x);
+        let shipped = EdgeSE3Prior::new(g.add_vertex(v), z, info, 0, offset);
+        let w = AdVertexSE3::from(&v);
+        let derived = AdEdgeSE3Prior::new((g.add_vertex(w),), z, info, &offset);
+        worst.check(
+            &shipped.linearize((&v,)),
+            &derived.linearize((&w,)),
+            &[
+                numeric_jacobian(&shipped, (&v,)),
+                numeric_jacobian(&derived, (&w,)),
+            ],
+        );
+    }
+}
+
+#[test]
+fn edge_se3_point_xyz_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeSE3PointXYZ");
+    let mut rng = Rng(0xBF58_476D_1CE4_E5B9);
+    for _ in 0..SAMPLES {
+        let (x, offset) = (rng.pose(), rng.pose());
+        let (p, z) = (rng.vec3(-20.0, 20.0), rng.vec3(-5.0, 5.0));
+        let info = Matrix3::new(3.0, 0.1, 0.2, 0.1, 2.0, 0.3, 0.2, 0.3, 1.0);
+        let mut g = Graph::new();
+        let (v, vp) = (VertexSE3(x), VertexPointXYZ(p));
+        let shipped = EdgeSE3PointXYZ::new(g.add_vertex(v), g.add_vertex(vp), z, info, 0, offset);
+        let (w, wp) = (AdVertexSE3::from(&v), AdPointXYZ::from(&vp));
+        let derived = AdEdgeSE3PointXYZ::new((g.add_vertex(w), g.add_vertex(wp)), z, info, &offset);
+        worst.check(
+            &shipped.linearize((&v, &vp)),
+            &derived.linearize((&w, &wp)),
+            &[
+                numeric_jacobian(&shipped, (&v, &vp)),
+                numeric_jacobian(&derived, (&w, &wp)),
+            ],
+        );
+    }
+}
+
+#[test]
+fn edge_se3_expmap_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeSE3Expmap");
+    let mut rng = Rng(0xD1B5_4A32_D192_ED03);
+    for _ in 0..SAMPLES {
+        let (ti, tj, c) = (rng.pose(), rng.pose(), rng.pose());
+        let info = rng.info6();
+        let (vi, vj) = (VertexSE3Expmap(ti), VertexSE3Expmap(tj));
+        let mut g = Graph::new();
+        let shipped = EdgeSE3Expmap::new(g.add_vertex(vi), g.add_vertex(vj), c, info);
+        let e = shipped.error((&vi, &vj));
+        if e.fixed_rows::<3>(0).norm() > std::f64::consts::PI - 1e-2 {
+            worst.skip();
+            continue;
+        }
+        let (wi, wj) = (AdVertexSE3Expmap::from(&vi), AdVertexSE3Expmap::from(&vj));
+        let derived = AdEdgeSE3Expmap::new((g.add_vertex(wi), g.add_vertex(wj)), c, info);
+        worst.check(
+            &shipped.linearize((&vi, &vj)),
+            &derived.linearize((&wi, &wj)),
+            &[
+                numeric_jacobian(&shipped, (&vi, &vj)),
+                numeric_jacobian(&derived, (&wi, &wj)),
+            ],
+        );
+    }
+}
+
+/// A pinhole with distinct focal lengths, so that `fx` and `fy` are not confused.
+fn camera() -> CameraParameters {
+    CameraParameters {
+        fx: 520.0,
+        fy: 480.0,
+        cx: 320.0,
+        cy: 240.0,
+        baseline: 0.12,
+    }
+}
+
+/// A world-to-camera pose and a world point in front of it (camera depth in `[1, 10]`).
+fn pose_and_point(rng: &mut Rng) -> (SE3, Vector3<f64>) {
+    let t = rng.pose();
+    let pc = Vector3::new(
+        rng.uniform(-3.0, 3.0),
+        rng.uniform(-3.0, 3.0),
+        rng.uniform(1.0, 10.0),
+    );
+    (t, t.inverse_transform(&pc))
+}
+
+#[test]
+fn edge_project_xyz2uv_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeProjectXYZ2UV");
+    let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+    for _ in 0..SAMPLES {
+        let (t, x) = pose_and_point(&mut rng);
+        let z = Vector2::new(rng.uniform(0.0, 640.0), rng.uniform(0.0, 480.0));
+        let info = Matrix2::new(2.0, 0.3, 0.3, 1.0);
+        let (vx, vt) = (VertexPointXYZ(x), VertexSE3Expmap(t));
+        let mut g = Graph::new();
+        let shipped =
+            EdgeProjectXYZ2UV::new(g.add_vertex(vx), g.add_vertex(vt), z, info, 0, camera());
+        let (wx, wt) = (AdPointXYZ::from(&vx), AdVertexSE3Expmap::from(&vt));
+        let derived = AdEdgeProjectXYZ2UV {
+            ids: (g.add_vertex(wx), g.add_vertex(wt)),
+            z,
+            info,
+            camera: camera(),
+        };
+        worst.check(
+            &shipped.linearize((&vx, &vt)),
+            &derived.linearize((&wx, &wt)),
+            &[
+                numeric_jacobian(&shipped, (&vx, &vt)),
+                numeric_jacobian(&derived, (&wx, &wt)),
+            ],
+        );
+    }
+}
+
+#[test]
+fn edge_project_xyz2uvu_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeProjectXYZ2UVU");
+    let mut rng = Rng(0x6A09_E667_F3BC_C909);
+    for _ in 0..SAMPLES {
+        let (t, x) = pose_and_point(&mut rng);
+        let z = Vector3::new(
+            rng.uniform(0.0, 640.0),
+            rng.uniform(0.0, 480.0),
+            rng.uniform(0.0, 640.0),
+        );
+        let info = Matrix3::new(2.0, 0.3, 0.1, 0.3, 1.0, 0.2, 0.1, 0.2, 1.5);
+        let (vx, vt) = (VertexPointXYZ(x), VertexSE3Expmap(t));
+        let mut g = Graph::new();
+        let shipped =
+            EdgeProjectXYZ2UVU::new(g.add_vertex(vx), g.add_vertex(vt), z, info, 0, camera());
+        let (wx, wt) = (AdPointXYZ::from(&vx), AdVertexSE3Expmap::from(&vt));
+        let derived = AdEdgeProjectXYZ2UVU {
+            ids: (g.add_vertex(wx), g.add_vertex(wt)),
+            z,
+            info,
+            camera: camera(),
+        };
+        worst.check(
+            &shipped.linearize((&vx, &vt)),
+            &derived.linearize((&wx, &wt)),
+            &[
+                numeric_jacobian(&shipped, (&vx, &vt)),
+                numeric_jacobian(&derived, (&wx, &wt)),
+            ],
+        );
+    }
+}
+
+#[test]
+fn edge_bal_projection_autodiff_matches_analytic_and_numeric() {
+    let worst = Worst::new("EdgeBalProjection");
+    let mut rng = Rng(0xBB67_AE85_84CA_A73B);
+    for _ in 0..SAMPLES {
+        let rot = rng.rotation();
+        let r = so3_log_f64(&rot);
+        if r.norm() > std::f64::consts::PI - 1e-2 {
+            worst.skip();
+            continue;
+        }
+        let t = rng.vec3(-5.0, 5.0);
+        let (f, k1, k2) = (
+            rng.uniform(300.0, 800.0),
+            rng.uniform(-0.3, 0.3),
+            rng.uniform(-0.1, 0.1),
+        );
+        let pc = Vector3::new(
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-10.0, -2.0),
+        );
+        let x = rot.inverse() * (pc - t);
+        let z = Vector2::new(rng.uniform(-500.0, 500.0), rng.uniform(-500.0, 500.0));
+        let (vc, vx) = (VertexBalCamera::new(r, t, f, k1, k2), VertexPointXYZ(x));
+        let mut g = Graph::new();
+        let shipped = EdgeBalProjection::new(g.add_vertex(vc), g.add_vertex(vx), z);
+        let (wc, wx) = (AdVertexBalCamera::from(&vc), AdPointXYZ::from(&vx));
+        let derived = AdEdgeBalProjection::new((g.add_vertex(wc), g.add_vertex(wx)), z);
+        assert_eq!(derived.information(), shipped.information());
+        worst.check(
+            &shipped.linearize((&vc, &vx)),
+            &derived.linearize((&wc, &wx)),
+            &[
+                numeric_jacobian(&shipped, (&vc, &vx)),
+                numeric_jacobian(&derived, (&wc, &wx)),
+            ],
+        );
+    }
+}
+
+/// The mirror vertices use the shipped charts: their `oplus` for `f64` moves the estimate as
+/// the shipped `oplus` does (same pose to rounding), for increments of every size class.
+#[test]
+fn mirror_charts_match_the_shipped_charts() {
+    use graphopt::core::Vertex as _;
+    let mut rng = Rng(0x3C6E_F372_FE94_F82B);
+    for scale in [0.0, 1e-8, 1e-3, 0.3] {
+        for _ in 0..50 {
+            let x = rng.pose();
+            let d: [f64; 6] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0) * scale);
+            let (mut v, mut e) = (VertexSE3(x), VertexSE3Expmap(x));
+            let (mut w, mut we) = (AdVertexSE3::from(&v), AdVertexSE3Expmap::from(&e));
+            v.oplus(&d);
+            w.oplus(&d);
+            e.oplus(&d);
+            we.oplus(&d);
+            let back = AdVertexSE3::from(&v);
+            assert!((back.t - w.t).amax() < 1e-12 && (back.q - w.q).amax() < 1e-14);
+            let back = AdVertexSE3Expmap::from(&e);
+            assert!((back.t - we.t).amax() < 1e-12 && (back.q - we.q).amax() < 1e-14);
+
+            let c = VertexBalCamera::new(
+                so3_log_f64(&rng.rotation()) * 0.9,
+                x.translation(),
+                500.0,
+                0.1,
+                0.01,
+            );
+            let d9: [f64; 9] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0) * scale);
+            let (mut c, mut wc) = (c, AdVertexBalCamera::from(&c));
+            c.oplus(&d9);
+            wc.oplus(&d9);
+            let back = AdVertexBalCamera::from(&c);
+            assert!((back.r - wc.r).amax() < 1e-12, "{} {}", back.r, wc.r);
+            assert!((back.t - wc.t).amax() < 1e-12 && (back.f - wc.f).abs() < 1e-12);
+        }
+    }
+}
+
+/// The check above can fail: the Jacobian of `EdgeSE3` with its two vertex blocks swapped (a
+/// mirror that ordered its vertices wrongly) is rejected.
+#[test]
+#[should_panic(expected = "analytic vs autodiff")]
+fn mismatch_is_detected() {
+    let worst = Worst::new("mismatch");
+    let mut rng = Rng(0xA54F_F53A_5F1D_36F1);
+    let (xi, xj, z) = (rng.pose(), rng.pose(), rng.pose());
+    let mut g = Graph::new();
+    let (vi, vj) = (VertexSE3(xi), VertexSE3(xj));
+    let info = Matrix6::identity();
+    let shipped = EdgeSE3::new(g.add_vertex(vi), g.add_vertex(vj), z, info);
+    let (wi, wj) = (AdVertexSE3::from(&vi), AdVertexSE3::from(&vj));
+    let derived = AdEdgeSE3::new((g.add_vertex(wi), g.add_vertex(wj)), z, info);
+    let (e, j) = derived.linearize((&wi, &wj));
+    let mut swapped = j;
+    swapped.columns_mut(0, 6).copy_from(&j.columns(6, 6));
+    swapped.columns_mut(6, 6).copy_from(&j.columns(0, 6));
+    worst.check(&shipped.linearize((&vi, &vj)), &(e, swapped), &[]);
+}
