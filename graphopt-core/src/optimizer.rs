@@ -22,7 +22,9 @@ pub enum StopReason {
     SmallStep,
     /// No step reducing chi2 could be found (LM: damping exhausted; dogleg: radius collapsed).
     NoDecrease,
-    /// A step produced a non-finite chi2 and was undone.
+    /// A step produced a non-finite chi2 and was undone, or the gradient at the current
+    /// estimate is not finite (a Jacobian that is NaN or infinite there). The graph holds the
+    /// last estimate with a finite chi2.
     NumericalFailure,
 }
 
@@ -254,6 +256,13 @@ impl Optimizer {
         let mut stop_reason = StopReason::MaxIterations;
         let mut it = 0;
         while it < self.options.max_iterations {
+            // A NaN or infinite gradient at a finite chi2 (a Jacobian that is not finite at
+            // the current estimate): no step can be computed from it. Checked first, as
+            // `inf_norm` would read NaN as zero and report a small gradient.
+            if !system.gradient().iter().all(|g| g.is_finite()) {
+                stop_reason = StopReason::NumericalFailure;
+                break;
+            }
             if inf_norm(system.gradient()) < self.options.gradient_tolerance {
                 stop_reason = StopReason::SmallGradient;
                 break;
