@@ -7,6 +7,12 @@
 //! per edge. The mirrors are built from the shipped vertices' estimates and perturb through the
 //! same charts, so the Jacobians are compared entry by entry.
 //!
+//! Half of the states are fully random; the other half are near-consistent (the measurement
+//! equals the prediction up to `exp(ξ)`, `|ξᵢ| ≤ s`, or a BAL rotation vector of norm `s`), with
+//! `s` cycling through `0`, `1e-7`, `1e-4`, `4e-3`, `2e-2`, `0.3`, so that both sides of the
+//! Taylor-series switch of `exp`/`log` (at `SMALL_ANGLE = 1e-2`) are exercised: states near
+//! convergence are the ones an optimizer linearizes most.
+//!
 //! Skipped states, as the 2D test skips the ±π cut of the angle:
 //! - quaternion-chart errors (`EdgeSE3`, `EdgeSE3Prior`): `|D.q.w| < 1e-3`, where the sign
 //!   choice `D.q.w ≥ 0` flips the error (a rotation of `D` within ≈ 2·10⁻³ rad of π);
@@ -82,6 +88,23 @@ impl Rng {
     }
     fn info6(&mut self) -> Matrix6<f64> {
         Matrix6::from_diagonal(&Vector6::from_fn(|_, _| self.uniform(1.0, 100.0)))
+    }
+}
+
+/// Sizes of the small transforms of near-consistent states: exactly consistent, then across
+/// the series switch of `exp`/`log` at `SMALL_ANGLE = 10⁻²` (and `½ SMALL_ANGLE` for the
+/// quaternion norm of `Log`), up to a plain random-walk residual.
+const SMALL_SCALES: [f64; 6] = [0.0, 1e-7, 1e-4, 4e-3, 2e-2, 0.3];
+
+impl Rng {
+    /// `exp(ξ)` with every coordinate of `ξ` uniform in `[−s, s]`.
+    fn near_identity(&mut self, s: f64) -> SE3 {
+        SE3::exp(&Vector6::from_fn(|_, _| self.uniform(-s, s)))
+    }
+    /// The size of the small transform for sample `k`: `None` (a fully random state) for even
+    /// `k`, one of [`SMALL_SCALES`] in turn for odd `k`.
+    fn small_scale(k: usize) -> Option<f64> {
+        (k % 2 == 1).then(|| SMALL_SCALES[(k / 2) % SMALL_SCALES.len()])
     }
 }
 
@@ -175,8 +198,12 @@ fn abs_w(t: &SE3) -> f64 {
 fn edge_se3_autodiff_matches_analytic_and_numeric() {
     let worst = Worst::new("EdgeSE3");
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    for _ in 0..SAMPLES {
-        let (xi, xj, z) = (rng.pose(), rng.pose(), rng.pose());
+    for k in 0..SAMPLES {
+        let (xi, xj) = (rng.pose(), rng.pose());
+        let z = match Rng::small_scale(k) {
+            Some(s) => xi.inverse() * xj * rng.near_identity(s),
+            None => rng.pose(),
+        };
         let info = rng.info6();
         if abs_w(&(z.inverse() * xi.inverse() * xj)) < 1e-3 {
             worst.skip();
@@ -203,8 +230,12 @@ fn edge_se3_autodiff_matches_analytic_and_numeric() {
 fn edge_se3_prior_autodiff_matches_analytic_and_numeric() {
     let worst = Worst::new("EdgeSE3Prior");
     let mut rng = Rng(0x94D0_49BB_1331_11EB);
-    for _ in 0..SAMPLES {
-        let (x, z, offset) = (rng.pose(), rng.pose(), rng.pose());
+    for k in 0..SAMPLES {
+        let (x, offset) = (rng.pose(), rng.pose());
+        let z = match Rng::small_scale(k) {
+            Some(s) => x * offset * rng.near_identity(s),
+            None => rng.pose(),
+        };
         let info = rng.info6();
         if abs_w(&(z.inverse() * x * offset)) < 1e-3 {
             worst.skip();
@@ -254,8 +285,12 @@ fn edge_se3_point_xyz_autodiff_matches_analytic_and_numeric() {
 fn edge_se3_expmap_autodiff_matches_analytic_and_numeric() {
     let worst = Worst::new("EdgeSE3Expmap");
     let mut rng = Rng(0xD1B5_4A32_D192_ED03);
-    for _ in 0..SAMPLES {
-        let (ti, tj, c) = (rng.pose(), rng.pose(), rng.pose());
+    for k in 0..SAMPLES {
+        let (ti, tj) = (rng.pose(), rng.pose());
+        let c = match Rng::small_scale(k) {
+            Some(s) => tj * rng.near_identity(s) * ti.inverse(),
+            None => rng.pose(),
+        };
         let info = rng.info6();
         let (vi, vj) = (VertexSE3Expmap(ti), VertexSE3Expmap(tj));
         let mut g = Graph::new();
@@ -368,9 +403,12 @@ fn edge_project_xyz2uvu_autodiff_matches_analytic_and_numeric() {
 fn edge_bal_projection_autodiff_matches_analytic_and_numeric() {
     let worst = Worst::new("EdgeBalProjection");
     let mut rng = Rng(0xBB67_AE85_84CA_A73B);
-    for _ in 0..SAMPLES {
-        let rot = rng.rotation();
-        let r = so3_log_f64(&rot);
+    for k in 0..SAMPLES {
+        let mut r = so3_log_f64(&rng.rotation());
+        if let Some(s) = Rng::small_scale(k) {
+            r = r.normalize() * s;
+        }
+        let rot = UnitQuaternion::from_scaled_axis(r);
         if r.norm() > std::f64::consts::PI - 1e-2 {
             worst.skip();
             continue;
