@@ -1,8 +1,8 @@
 //! For the shipped edges of `graphopt-types` (`EdgeSE2`, `EdgeSE2PointXY`, `EdgeSE2Prior`,
 //! `EdgePointXYZ`): the autodiff Jacobian of the same error declared with `#[derive(Edge)]`
 //! agrees with the shipped analytic Jacobian to 1e-10 (relative), and both agree with central
-//! differences to 1e-6, on random states. The SE3 and bundle-adjustment edges are not mirrored
-//! yet (they need a scalar-generic SE3).
+//! differences to 1e-6, on random states. The SE3 and bundle-adjustment edges are checked the
+//! same way in `tests/derive_jacobians_3d.rs`.
 
 #[path = "support/ad_slam2d.rs"]
 mod ad_slam2d;

@@ -144,6 +144,16 @@ impl<T: Real> Iso<T> {
             q,
         }
     }
+    /// `self⁻¹ · other = (Rᵀ (t' − t), q* ⊗ q')`, one rotation fewer than
+    /// `self.inverse().then(other)`.
+    #[inline(always)]
+    pub fn inverse_then(&self, other: &Iso<T>) -> Iso<T> {
+        let qc = qconj(&self.q);
+        Iso {
+            t: qrot(&qc, &(other.t - self.t)),
+            q: qmul(&qc, &other.q),
+        }
+    }
     /// `T p`.
     #[inline(always)]
     pub fn transform(&self, p: &Vector3<T>) -> Vector3<T> {
@@ -448,7 +458,7 @@ impl AdEdgeSE3 {
     }
 
     fn residual<T: Real>(&self, a: &AdVertexSE3<T>, b: &AdVertexSE3<T>) -> SVector<T, 6> {
-        let rel = a.iso().inverse().then(&b.iso());
+        let rel = a.iso().inverse_then(&b.iso());
         to_vector_mqt(&self.z_inv.then(&rel))
     }
 }
@@ -565,6 +575,6 @@ impl AdEdgeSE3Expmap {
         a: &AdVertexSE3Expmap<T>,
         b: &AdVertexSE3Expmap<T>,
     ) -> SVector<T, 6> {
-        se3_log(&b.iso().inverse().then(&self.c.then(&a.iso())))
+        se3_log(&b.iso().inverse_then(&self.c.then(&a.iso())))
     }
 }
