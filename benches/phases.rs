@@ -33,14 +33,9 @@ fn problems() -> Vec<(String, Graph)> {
             Err(e) => eprintln!("SKIPPED {name}: {e}"),
         }
     }
-    for poses in [1_000, 10_000] {
-        let w = World2d::simulate(
-            &World2dConfig {
-                poses,
-                ..Default::default()
-            },
-            1,
-        );
+    // Growing simulated worlds, to see how the cost of each phase grows with size.
+    for poses in [1_000, 10_000, 100_000] {
+        let w = World2d::simulate(&World2dConfig::for_poses(poses), 1);
         out.push((format!("sim2d-{poses}"), w.graph.graph));
     }
     out

@@ -186,11 +186,12 @@ fn local_system<const E: usize, const D: usize>(
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
 ) -> Local<D> {
+    // `tr_mul` forms Jᵀ·X column by column from contiguous columns, without a transposed copy.
     let oj = info * jac;
     let oe = info * e;
     Local {
-        h: jac.transpose() * oj,
-        b: jac.transpose() * oe,
+        h: jac.tr_mul(&oj),
+        b: jac.tr_mul(&oe),
         chi2: e.dot(&oe),
     }
 }
@@ -210,8 +211,8 @@ fn robust_local_system<const E: usize, const D: usize>(
             let [rho, w, _] = k.robustify(e.dot(&oe));
             let oj = (info * jac) * w;
             Local {
-                h: jac.transpose() * oj,
-                b: jac.transpose() * (oe * w),
+                h: jac.tr_mul(&oj),
+                b: jac.tr_mul(&(oe * w)),
                 chi2: rho,
             }
         }

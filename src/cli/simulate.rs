@@ -114,9 +114,8 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
         }
         Command::TwoD(a) => {
             let config = World2dConfig {
-                poses: a.poses,
                 outlier_fraction: a.outliers.max(0.0),
-                ..Default::default()
+                ..World2dConfig::for_poses(a.poses)
             };
             let world = World2d::simulate(&config, a.seed);
             world

@@ -36,6 +36,19 @@ pub struct World2dConfig {
     pub outlier_fraction: f64,
 }
 
+impl World2dConfig {
+    /// The default world with `poses` poses, its square grown with `√poses` so that the
+    /// density of revisits (and so the fill of the factorization) stays like the default's:
+    /// 1,000 poses in a 25 × 25 square, 100,000 in about 221 × 221.
+    pub fn for_poses(poses: usize) -> Self {
+        Self {
+            poses,
+            extent: ((poses as f64).sqrt() * 0.35).round().max(12.0) as i64,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for World2dConfig {
     fn default() -> Self {
         Self {
