@@ -64,6 +64,19 @@ fn read_pose(f: &mut Fields<'_>, what: &str) -> Result<SE3, ParseError> {
     Ok(SE3::new(Vector3::new(x, y, z), q))
 }
 
+/// Reads `x y z qx qy qz qw` and inverts it (the camera-to-world poses and inverse measurements
+/// of the `:EXPMAP` tags). A finite pose whose inverse is not (a translation near `f64::MAX`,
+/// rotated) is an error: it would give a NaN estimate that cannot be written back.
+fn read_inverse_pose(f: &mut Fields<'_>, what: &str) -> Result<SE3, ParseError> {
+    let inverse = read_pose(f, what)?.inverse();
+    if !inverse.to_vector_qt().iter().all(|v| v.is_finite()) {
+        return Err(f.error_line(format!(
+            "a pose whose inverse is finite ({what}: the translation is too large to invert)"
+        )));
+    }
+    Ok(inverse)
+}
+
 fn write_pose(out: &mut String, t: &SE3) {
     write_numbers(out, &t.to_vector_qt());
 }
@@ -150,7 +163,7 @@ impl G2oVertex for VertexPointXYZ {
 impl G2oVertex for VertexSE3Expmap {
     const TAG: &'static str = "VERTEX_SE3:EXPMAP";
     fn read_g2o(f: &mut Fields<'_>) -> Result<Self, ParseError> {
-        Ok(Self(read_pose(f, "camera-to-world pose")?.inverse()))
+        Ok(Self(read_inverse_pose(f, "camera-to-world pose")?))
     }
     fn write_g2o(&self, out: &mut String) {
         write_pose(out, &self.0.inverse());
@@ -182,7 +195,7 @@ impl G2oEdge<6, 12> for EdgeSE3Expmap {
         f: &mut Fields<'_>,
         _: &ReadContext,
     ) -> Result<Self, ParseError> {
-        let z = read_pose(f, "inverse measurement")?.inverse();
+        let z = read_inverse_pose(f, "inverse measurement")?;
         let info = f.upper_triangle::<6>("information")?;
         Ok(Self::new(i, j, z, info))
     }
