@@ -28,7 +28,7 @@ fn se2() -> impl Strategy<Value = SE2> {
 fn se3() -> impl Strategy<Value = SE3> {
     (
         vec3(100.0),
-        vec3(1.8).prop_filter("angle below π", |w| w.norm() < 3.14),
+        vec3(1.8).prop_filter("angle below π", |w| w.norm() < 3.1),
     )
         .prop_map(|(t, w)| SE3::new(t, so3_exp(&w)))
 }

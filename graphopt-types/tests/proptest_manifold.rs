@@ -8,6 +8,7 @@ use graphopt_types::{
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
+use std::f64::consts::PI;
 
 /// Cases per property: enough to explore, few enough for debug builds.
 const CASES: u32 = 64;
@@ -40,7 +41,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(CASES))]
 
     #[test]
-    fn se2(x in -50.0..50.0f64, y in -50.0..50.0f64, theta in -3.14..3.14f64,
+    fn se2(x in -50.0..50.0f64, y in -50.0..50.0f64, theta in -PI..PI,
            d in delta(3, 0.5)) {
         check_manifold(&[VertexSE2::new(x, y, theta)], &[d], 1e-12);
     }
