@@ -6,7 +6,7 @@ use super::Failure;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Graph file (g2o).
+    /// Graph file (g2o, or BAL detected by content).
     input: PathBuf,
 }
 
@@ -14,7 +14,37 @@ fn short(name: &str) -> &str {
     name.rsplit("::").next().unwrap_or(name)
 }
 
+/// A BAL problem: cameras, points, observations, chi2 (sum of squared reprojection errors).
+fn run_bal(args: &Args) -> Result<(), Failure> {
+    let p = graphopt_types::io::bal::BalProblem::read(&args.input)
+        .map_err(|e| (super::EXIT_INPUT, e.to_string()))?;
+    println!("{} (BAL)", args.input.display());
+    println!("  cameras: {}", p.cameras.len());
+    println!(
+        "  points: {} (eliminated by the Schur complement when optimizing)",
+        p.points.len()
+    );
+    println!("  observations: {}", p.num_observations());
+    println!(
+        "  connected components: {}",
+        p.graph.connected_components().len()
+    );
+    println!("  gauge: free (7 directions: rotation, translation, scale), left to LM's damping");
+    println!(
+        "  initial chi2: {:.6} ({} observations behind their camera)",
+        p.chi2(),
+        p.num_behind()
+    );
+    Ok(())
+}
+
 pub fn run(args: Args) -> Result<(), Failure> {
+    let head = std::fs::read(&args.input)
+        .map(|b| b[..b.len().min(4096)].to_vec())
+        .unwrap_or_default();
+    if graphopt_types::io::bal::looks_like_bal(&head) {
+        return run_bal(&args);
+    }
     let g = super::progress::read_graph(&args.input)?;
     let graph = &g.graph;
     println!("{}", args.input.display());

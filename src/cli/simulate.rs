@@ -21,6 +21,31 @@ pub enum Command {
     )]
     #[command(name = "3d")]
     ThreeD(ThreeD),
+    /// A bundle-adjustment problem (BAL format): cameras on a circle around a point cloud.
+    #[command(
+        after_help = "Example:\n  graphopt simulate ba --cameras 32 --points 2000 -o ba.txt --ground-truth ba-truth.txt\n  graphopt optimize ba.txt -o ba-opt.txt"
+    )]
+    #[command(name = "ba")]
+    Ba(BaArgs),
+}
+
+#[derive(clap::Args)]
+pub struct BaArgs {
+    /// Number of cameras.
+    #[arg(long, default_value_t = 16)]
+    cameras: usize,
+    /// Number of points generated (those seen by fewer than two cameras are dropped).
+    #[arg(long, default_value_t = 500)]
+    points: usize,
+    /// Random seed (the same seed gives the same problem).
+    #[arg(long, default_value_t = 42)]
+    seed: u64,
+    /// Output file (BAL).
+    #[arg(short = 'o', long, default_value = "simulated-ba.txt")]
+    output: PathBuf,
+    /// Also write the problem with the true cameras and points here (BAL).
+    #[arg(long)]
+    ground_truth: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -74,6 +99,33 @@ pub struct TwoD {
 
 pub fn run(cmd: Command) -> Result<(), Failure> {
     match cmd {
+        Command::Ba(a) => {
+            let config = graphopt_types::sim::ba::BaConfig {
+                num_cameras: a.cameras.max(2),
+                num_points: a.points.max(1),
+                ..Default::default()
+            };
+            let world = graphopt_types::sim::ba::simulate(&config, a.seed);
+            world
+                .problem
+                .write(&a.output)
+                .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+            eprintln!(
+                "wrote {}: {} cameras, {} points, {} observations",
+                a.output.display(),
+                world.problem.cameras.len(),
+                world.problem.points.len(),
+                world.problem.num_observations()
+            );
+            if let Some(gt) = a.ground_truth {
+                world
+                    .ground_truth()
+                    .write(&gt)
+                    .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+                eprintln!("wrote {}", gt.display());
+            }
+            Ok(())
+        }
         Command::ThreeD(a) => {
             let world = match a.world {
                 World3dKind::Sphere => world3d::sphere(
