@@ -223,9 +223,14 @@ fn input_format(args: &Args, path: &Path) -> Result<Format, Failure> {
     }
     use std::io::Read;
     let mut head = vec![0u8; 4096];
-    let n = std::fs::File::open(path)
+    let mut n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut head))
         .map_err(|e| (EXIT_INPUT, format!("{}: {e}", path.display())))?;
+    if graphopt_types::io::is_gzip(&head[..n]) {
+        // Compressed (BAL files are distributed as .bz2/.gz): look at the decompressed text.
+        head = graphopt_types::io::read_file(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
+        n = head.len().min(4096);
+    }
     Ok(if graphopt_types::io::bal::looks_like_bal(&head[..n]) {
         Format::Bal
     } else {

@@ -278,12 +278,9 @@ impl BalProblem {
             .sum()
     }
 
-    /// Reads a BAL file.
+    /// Reads a BAL file, plain or gzip-compressed (`problem-*.txt.gz`, detected by content).
     pub fn read(path: &Path) -> Result<Self, ReadError> {
-        let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = super::read_file(path)?;
         Self::parse_bytes(&bytes).map_err(|error| ReadError::Parse {
             path: path.to_path_buf(),
             error,

@@ -258,6 +258,37 @@ pub fn write_numbers(out: &mut String, values: &[f64]) {
     }
 }
 
+/// Largest decompressed size accepted from a gzip file: a guard against decompression bombs.
+pub const MAX_DECOMPRESSED_BYTES: u64 = 4 << 30;
+
+/// Whether `bytes` start with the gzip magic number.
+pub fn is_gzip(bytes: &[u8]) -> bool {
+    bytes.starts_with(&[0x1f, 0x8b])
+}
+
+/// The bytes of a file, decompressed if it is gzip (by content, whatever its name).
+pub fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
+    use std::io::Read;
+    let io = |source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = std::fs::read(path).map_err(io)?;
+    if !is_gzip(&bytes) {
+        return Ok(bytes);
+    }
+    let mut out = Vec::new();
+    let mut dec = flate2::read::MultiGzDecoder::new(&bytes[..]).take(MAX_DECOMPRESSED_BYTES + 1);
+    dec.read_to_end(&mut out).map_err(io)?;
+    if out.len() as u64 > MAX_DECOMPRESSED_BYTES {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "gzip content larger than 4 GiB once decompressed",
+        )));
+    }
+    Ok(out)
+}
+
 /// Writes `contents` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over the target. On any failure the target is untouched.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
