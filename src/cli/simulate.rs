@@ -106,23 +106,15 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
                 ..Default::default()
             };
             let world = graphopt_types::sim::ba::simulate(&config, a.seed);
-            world
-                .problem
-                .write(&a.output)
-                .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-            eprintln!(
-                "wrote {}: {} cameras, {} points, {} observations",
-                a.output.display(),
+            let what = format!(
+                "{} cameras, {} points, {} observations",
                 world.problem.cameras.len(),
                 world.problem.points.len(),
                 world.problem.num_observations()
             );
-            if let Some(gt) = a.ground_truth {
-                world
-                    .ground_truth()
-                    .write(&gt)
-                    .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-                eprintln!("wrote {}", gt.display());
+            write_world(&a.output, &what, |p| world.problem.write(p))?;
+            if let Some(gt) = &a.ground_truth {
+                write_world(gt, "ground truth", |p| world.ground_truth().write(p))?;
             }
             Ok(())
         }
@@ -144,23 +136,17 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
                     a.seed,
                 ),
             };
-            world
-                .graph
-                .write(&a.output)
-                .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-            eprintln!(
-                "wrote {}: {} poses, {} odometry edges, {} loop closures",
-                a.output.display(),
+            let what = format!(
+                "{} poses, {} odometry edges, {} loop closures",
                 world.graph.graph.num_vertices(),
                 world.odometry_edges,
                 world.loop_closures
             );
-            if let Some(gt) = a.ground_truth {
-                world
-                    .ground_truth_graph()
-                    .write(&gt)
-                    .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-                eprintln!("wrote {}", gt.display());
+            write_world(&a.output, &what, |p| world.graph.write(p).map(|_| ()))?;
+            if let Some(gt) = &a.ground_truth {
+                write_world(gt, "ground truth", |p| {
+                    world.ground_truth_graph().write(p).map(|_| ())
+                })?;
             }
             Ok(())
         }
@@ -170,26 +156,31 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
                 ..World2dConfig::for_poses(a.poses)
             };
             let world = World2d::simulate(&config, a.seed);
-            world
-                .graph
-                .write(&a.output)
-                .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-            eprintln!(
-                "wrote {}: {} poses, {} odometry edges, {} loop closures, {} false closures",
-                a.output.display(),
+            let what = format!(
+                "{} poses, {} odometry edges, {} loop closures, {} false closures",
                 world.graph.graph.num_vertices(),
                 world.odometry_edges,
                 world.loop_closures,
                 world.outliers
             );
-            if let Some(gt) = a.ground_truth {
-                world
-                    .ground_truth_graph()
-                    .write(&gt)
-                    .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-                eprintln!("wrote {}", gt.display());
+            write_world(&a.output, &what, |p| world.graph.write(p).map(|_| ()))?;
+            if let Some(gt) = &a.ground_truth {
+                write_world(gt, "ground truth", |p| {
+                    world.ground_truth_graph().write(p).map(|_| ())
+                })?;
             }
             Ok(())
         }
     }
+}
+
+/// Writes one simulated file (atomically, by `write`) and says what it holds.
+fn write_world(
+    path: &std::path::Path,
+    what: &str,
+    write: impl FnOnce(&std::path::Path) -> Result<(), graphopt_types::io::WriteError>,
+) -> Result<(), Failure> {
+    write(path).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+    eprintln!("wrote {}: {what}", path.display());
+    Ok(())
 }
