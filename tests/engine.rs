@@ -399,7 +399,8 @@ fn landmark_dataset_converges_and_round_trips() {
     let s = Optimizer::new(Options::default())
         .optimize(&mut g.graph)
         .unwrap();
-    // g2o's LM reaches 474.0995 on this file.
+    // g2o's LM stands at 533.98 after 20 iterations; LM here converges to 474.0995 (the same
+    // value chi2_ref.py gives for the written estimate).
     assert!(s.final_chi2 < 474.1, "{}", s.final_chi2);
     let (text, unwritten) = g.to_text(&graphopt::types::Tags::standard());
     assert_eq!(unwritten, 0);
