@@ -148,3 +148,51 @@ fn schur_rejects_connected_marginalized_vertices() {
         .expect("must refuse");
     assert!(err.to_string().contains("block diagonal"), "{err}");
 }
+
+#[test]
+fn cli_schur_on_a_landmark_file_matches_cholesky() {
+    let dir = std::env::var("GRAPHOPT_DATASETS")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets")
+        });
+    let file = dir.join("simulation-pose-landmark.g2o");
+    if !file.exists() {
+        eprintln!(
+            "SKIPPED: {} not found (set GRAPHOPT_DATASETS)",
+            file.display()
+        );
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("graphopt-cli-schur-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut finals = Vec::new();
+    for solver in ["cholesky", "schur"] {
+        let stats = tmp.join(format!("{solver}.json"));
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_graphopt"))
+            .args([
+                "optimize",
+                file.to_str().unwrap(),
+                "--quiet",
+                "--solver",
+                solver,
+                "--stats",
+            ])
+            .arg(&stats)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        if solver == "schur" {
+            let details = json["solver_details"].as_str().unwrap();
+            assert!(details.starts_with("36 marginalized blocks"), "{details}");
+        }
+        finals.push(json["final_chi2"].as_f64().unwrap());
+    }
+    assert!(
+        (finals[0] - finals[1]).abs() < 1e-9 * finals[0],
+        "{finals:?}"
+    );
+    std::fs::remove_dir_all(&tmp).unwrap();
+}

@@ -186,7 +186,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
     }
     let options = Options {
         algorithm: args.algorithm,
-        solver: args.solver.unwrap_or(SolverKind::Cholesky),
+        solver: choose_solver(args, &mut g.graph),
         max_iterations: args.max_iterations,
         relative_tolerance: args.rel_tol,
         ..Options::default()
@@ -214,6 +214,29 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// The solver for a g2o graph: `--solver`, else the Schur complement for bundle adjustment
+/// (projection edges present), else sparse Cholesky. With the Schur complement, landmark points
+/// (`VERTEX_TRACKXYZ`, `VERTEX_XY`) are marked for elimination.
+fn choose_solver(args: &Args, graph: &mut graphopt_core::Graph) -> SolverKind {
+    use graphopt_types::{EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU, VertexPointXY, VertexPointXYZ};
+    let is_ba = !graph.edges_of::<EdgeProjectXYZ2UV, 2, 9>().is_empty()
+        || !graph.edges_of::<EdgeProjectXYZ2UVU, 3, 9>().is_empty();
+    let solver = args.solver.unwrap_or(if is_ba {
+        SolverKind::Schur
+    } else {
+        SolverKind::Cholesky
+    });
+    if solver == SolverKind::Schur {
+        for id in graph.vertex_ids_of::<VertexPointXYZ>() {
+            graph.set_marginalized(id, true);
+        }
+        for id in graph.vertex_ids_of::<VertexPointXY>() {
+            graph.set_marginalized(id, true);
+        }
+    }
+    solver
 }
 
 /// The format of the input: `--format`, or detected from the first line.
