@@ -56,6 +56,9 @@ pub struct BlockPattern {
     /// Number of leading blocks that are not marginalized (cameras/poses); the rest are
     /// eliminated by a Schur complement when the solver asks for it.
     pub num_kept_blocks: usize,
+    /// Whether the blocks are already in a fill-reducing order (the graph structure orders its
+    /// kept blocks by AMD on the block graph), so a factorization needs no permutation.
+    pub ordered: bool,
 }
 
 impl BlockPattern {
@@ -107,6 +110,7 @@ impl BlockPattern {
             col_ptr,
             row_idx,
             num_kept_blocks: nb,
+            ordered: false,
         })
     }
 
@@ -152,6 +156,33 @@ impl BlockPattern {
     }
 }
 
+/// Upper block adjacency from every edge's free vertices, keeping the pairs `keep` accepts.
+fn block_adjacency(
+    graph: &Graph,
+    block_of: &[u32],
+    nb: usize,
+    keep: impl Fn(usize, usize) -> bool,
+) -> Vec<Vec<usize>> {
+    let mut adj: Vec<Vec<usize>> = (0..nb).map(|_| Vec::new()).collect();
+    for fam in &graph.families {
+        for e in 0..fam.len() {
+            let vs = fam.edge_vertices(e);
+            for (a, &(ga, _)) in vs.iter().enumerate() {
+                for &(gb, _) in &vs[a + 1..] {
+                    let (ba, bb) = (block_of[ga as usize], block_of[gb as usize]);
+                    if ba != NOT_IN_SYSTEM && bb != NOT_IN_SYSTEM {
+                        let (i, j) = (ba.min(bb) as usize, ba.max(bb) as usize);
+                        if keep(i, j) {
+                            adj[j].push(i);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    adj
+}
+
 /// The structure of the normal equations for one topology of a graph.
 #[derive(Clone, Debug, Default)]
 pub struct Structure {
@@ -193,24 +224,35 @@ impl Structure {
         if nb == 0 {
             return Err(OptimizeError::NothingToOptimize);
         }
-        // Block adjacency (upper), from every edge's free vertices.
-        let mut adj: Vec<Vec<usize>> = (0..nb).map(|_| Vec::new()).collect();
-        for fam in &graph.families {
-            for e in 0..fam.len() {
-                let vs = fam.edge_vertices(e);
-                for (a, &(ga, _)) in vs.iter().enumerate() {
-                    for &(gb, _) in &vs[a + 1..] {
-                        let (ba, bb) = (block_of[ga as usize], block_of[gb as usize]);
-                        if ba != NOT_IN_SYSTEM && bb != NOT_IN_SYSTEM {
-                            let (i, j) = (ba.min(bb) as usize, ba.max(bb) as usize);
-                            adj[j].push(i);
-                        }
-                    }
-                }
-            }
+        // Fill-reducing order of the kept blocks (AMD on their block graph); marginalized blocks
+        // stay last, for the Schur complement. Ordering here, once, spares every factorization
+        // a permutation of H.
+        let kept_adj = block_adjacency(graph, &block_of, nb, |i, j| {
+            i < num_kept_blocks && j < num_kept_blocks
+        });
+        let kept = BlockPattern::from_block_adjacency(
+            block_dim[..num_kept_blocks].to_vec(),
+            kept_adj[..num_kept_blocks].to_vec(),
+        )?;
+        let order = crate::solver::cholesky_block_order(&kept).map_err(OptimizeError::Solver)?;
+        let mut new_of_old: Vec<u32> = (0..nb as u32).collect();
+        for (new, &old) in order.iter().enumerate() {
+            new_of_old[old] = new as u32;
         }
+        let old_vertex_of_block = vertex_of_block.clone();
+        let old_block_dim = block_dim.clone();
+        for old in 0..nb {
+            let new = new_of_old[old] as usize;
+            vertex_of_block[new] = old_vertex_of_block[old];
+            block_dim[new] = old_block_dim[old];
+        }
+        for b in block_of.iter_mut().filter(|b| **b != NOT_IN_SYSTEM) {
+            *b = new_of_old[*b as usize];
+        }
+        let adj = block_adjacency(graph, &block_of, nb, |_, _| true);
         let mut pattern = BlockPattern::from_block_adjacency(block_dim, adj)?;
         pattern.num_kept_blocks = num_kept_blocks;
+        pattern.ordered = true;
 
         let mut layouts = Vec::with_capacity(graph.families.len());
         for fam in &graph.families {

@@ -83,20 +83,26 @@ fn diagonal_positions(symbolic: &SymbolicCholesky<usize>) -> Vec<usize> {
 }
 
 impl Factor {
+    /// `order`: a fill-reducing permutation (forward, inverse), or `None` when the matrix is
+    /// already in such an order (then nothing is permuted at each factorization).
     fn new(
         a: SymbolicSparseColMatRef<'_, usize>,
-        perm: &[usize],
-        perm_inv: &[usize],
+        order: Option<(&[usize], &[usize])>,
         threshold: SupernodalThreshold,
     ) -> Result<Self, SolverError> {
-        let perm = faer::perm::PermRef::new_checked(perm, perm_inv, a.nrows());
+        let ordering =
+            match order {
+                Some((perm, perm_inv)) => SymmetricOrdering::Custom(
+                    faer::perm::PermRef::new_checked(perm, perm_inv, a.nrows()),
+                ),
+                None => SymmetricOrdering::Identity,
+            };
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: threshold,
             ..Default::default()
         };
-        let symbolic =
-            factorize_symbolic_cholesky(a, Side::Upper, SymmetricOrdering::Custom(perm), params)
-                .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
+        let symbolic = factorize_symbolic_cholesky(a, Side::Upper, ordering, params)
+            .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -198,6 +204,21 @@ impl SparseCholesky {
 
 /// AMD on the block pattern, expanded to a scalar permutation (forward, inverse).
 pub(crate) fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), SolverError> {
+    let bperm = block_order(pattern)?;
+    let n = pattern.dim();
+    let mut perm = Vec::with_capacity(n);
+    for &b in &bperm {
+        perm.extend(pattern.block_start[b]..pattern.block_start[b + 1]);
+    }
+    let mut inv = vec![0usize; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    Ok((perm, inv))
+}
+
+/// AMD on the block pattern: the old block index at each new position.
+pub(crate) fn block_order(pattern: &BlockPattern) -> Result<Vec<usize>, SolverError> {
     let nb = pattern.num_blocks();
     let sym = SymbolicSparseColMatRef::new_checked(
         nb,
@@ -219,16 +240,7 @@ pub(crate) fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize
         MemStack::new(&mut mem),
     )
     .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
-    let n = pattern.dim();
-    let mut perm = Vec::with_capacity(n);
-    for &b in &bperm {
-        perm.extend(pattern.block_start[b]..pattern.block_start[b + 1]);
-    }
-    let mut inv = vec![0usize; n];
-    for (new, &old) in perm.iter().enumerate() {
-        inv[old] = new;
-    }
-    Ok((perm, inv))
+    Ok(bperm)
 }
 
 impl LinearSolver for SparseCholesky {
@@ -245,23 +257,23 @@ impl LinearSolver for SparseCholesky {
             None,
             pattern.row_idx.clone(),
         );
-        let (perm, inv) = block_amd(pattern)?;
+        // The structure of a graph already orders its blocks (AMD on the block graph): then
+        // nothing is permuted at each factorization. Other patterns are ordered here.
+        let owned_order = if pattern.ordered {
+            None
+        } else {
+            Some(block_amd(pattern)?)
+        };
+        let order = owned_order
+            .as_ref()
+            .map(|(p, i)| (p.as_slice(), i.as_slice()));
         let thresholds: &[SupernodalThreshold] = match self.choice {
             SupernodalChoice::ByFill => {
-                let simplicial = Factor::new(
-                    sym.as_ref(),
-                    &perm,
-                    &inv,
-                    SupernodalThreshold::FORCE_SIMPLICIAL,
-                )?;
+                let simplicial =
+                    Factor::new(sym.as_ref(), order, SupernodalThreshold::FORCE_SIMPLICIAL)?;
                 let fill = simplicial.symbolic.len_val() as f64 / n.max(1) as f64;
                 self.candidates = vec![if fill > SUPERNODAL_FILL_PER_COLUMN {
-                    Factor::new(
-                        sym.as_ref(),
-                        &perm,
-                        &inv,
-                        SupernodalThreshold::FORCE_SUPERNODAL,
-                    )?
+                    Factor::new(sym.as_ref(), order, SupernodalThreshold::FORCE_SUPERNODAL)?
                 } else {
                     simplicial
                 }];
@@ -280,7 +292,7 @@ impl LinearSolver for SparseCholesky {
         };
         self.candidates = thresholds
             .iter()
-            .map(|&t| Factor::new(sym.as_ref(), &perm, &inv, t))
+            .map(|&t| Factor::new(sym.as_ref(), order, t))
             .collect::<Result<_, _>>()?;
         self.chosen = (self.candidates.len() == 1).then_some(0);
         self.pattern = Some(sym);

@@ -80,6 +80,11 @@ impl std::str::FromStr for SolverKind {
     }
 }
 
+/// AMD on a block pattern: the old block index at each new position.
+pub(crate) fn cholesky_block_order(pattern: &BlockPattern) -> Result<Vec<usize>, SolverError> {
+    cholesky::block_order(pattern)
+}
+
 /// Dense inverse of a small symmetric positive-definite block (stored column-major), via
 /// Cholesky; `None` if not positive definite.
 pub(crate) fn invert_spd(block: &[f64], d: usize) -> Option<Vec<f64>> {
