@@ -62,6 +62,28 @@ fn cost(trace: f64) -> Option<f64> {
     (trace.is_finite() && trace > 0.0).then(|| 1.0 / trace)
 }
 
+/// A pose-pose edge can be composed either way: one link each direction, same cost.
+fn push_both_ways(
+    out: &mut Vec<Link>,
+    i: usize,
+    j: usize,
+    cost: f64,
+    kind: impl Fn(bool) -> LinkKind,
+) {
+    out.push(Link {
+        from: i,
+        to: j,
+        cost,
+        kind: kind(true),
+    });
+    out.push(Link {
+        from: j,
+        to: i,
+        cost,
+        kind: kind(false),
+    });
+}
+
 /// The links of every edge of the chosen families (both directions for pose-pose edges).
 pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
     let mut out = Vec::new();
@@ -69,18 +91,9 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
         for (k, e) in graph.edges_of::<EdgeSE2, 3, 6>().iter().enumerate() {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
-                let kind = |forward| LinkKind::Se2 { edge: k, forward };
-                out.push(Link {
-                    from: i,
-                    to: j,
-                    cost: c,
-                    kind: kind(true),
-                });
-                out.push(Link {
-                    from: j,
-                    to: i,
-                    cost: c,
-                    kind: kind(false),
+                push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se2 {
+                    edge: k,
+                    forward,
                 });
             }
         }
@@ -100,18 +113,9 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
         for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
-                let kind = |forward| LinkKind::Se3 { edge: k, forward };
-                out.push(Link {
-                    from: i,
-                    to: j,
-                    cost: c,
-                    kind: kind(true),
-                });
-                out.push(Link {
-                    from: j,
-                    to: i,
-                    cost: c,
-                    kind: kind(false),
+                push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se3 {
+                    edge: k,
+                    forward,
                 });
             }
         }
