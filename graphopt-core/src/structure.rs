@@ -59,6 +59,8 @@ pub struct BlockPattern {
     /// Whether the blocks are already in a fill-reducing order (the graph structure orders its
     /// kept blocks by AMD on the block graph), so a factorization needs no permutation.
     pub ordered: bool,
+    /// How many orderings were compared to choose that order (0 when not ordered).
+    pub orderings_tried: usize,
 }
 
 impl BlockPattern {
@@ -111,6 +113,7 @@ impl BlockPattern {
             row_idx,
             num_kept_blocks: nb,
             ordered: false,
+            orderings_tried: 0,
         })
     }
 
@@ -224,7 +227,7 @@ impl Structure {
         if nb == 0 {
             return Err(OptimizeError::NothingToOptimize);
         }
-        // Fill-reducing order of the kept blocks (AMD on their block graph); marginalized blocks
+        // Fill-reducing order of the kept blocks (AMD on their block graph, see `ordering`); marginalized blocks
         // stay last, for the Schur complement. Ordering here, once, spares every factorization
         // a permutation of H.
         let kept_adj = block_adjacency(graph, &block_of, nb, |i, j| {
@@ -234,7 +237,8 @@ impl Structure {
             block_dim[..num_kept_blocks].to_vec(),
             kept_adj[..num_kept_blocks].to_vec(),
         )?;
-        let order = crate::solver::cholesky_block_order(&kept).map_err(OptimizeError::Solver)?;
+        let best = crate::solver::ordering::best(&kept).map_err(OptimizeError::Solver)?;
+        let order = best.order;
         let mut new_of_old: Vec<u32> = (0..nb as u32).collect();
         for (new, &old) in order.iter().enumerate() {
             new_of_old[old] = new as u32;
@@ -253,6 +257,7 @@ impl Structure {
         let mut pattern = BlockPattern::from_block_adjacency(block_dim, adj)?;
         pattern.num_kept_blocks = num_kept_blocks;
         pattern.ordered = true;
+        pattern.orderings_tried = best.tried;
 
         let mut layouts = Vec::with_capacity(graph.families.len());
         for fam in &graph.families {

@@ -2,7 +2,8 @@
 //!
 //! Measured choices (see `../shared/PERF-NOTES.md`):
 //! - the fill-reducing ordering is AMD on the *block* graph, expanded to scalars: faster to
-//!   compute than scalar AMD and with the same or less fill;
+//!   compute than scalar AMD and with the same or less fill; when the factorization is
+//!   expensive, AMD is restarted a few times and the cheapest ordering kept ([`ordering`]);
 //! - faer's automatic simplicial/supernodal choice is wrong on some pose graphs, so by default
 //!   both are analyzed and the first factorization times both, keeping the faster;
 //! - the factor's value buffer and the workspace are kept across factorizations;
@@ -16,10 +17,11 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
-use faer::sparse::linalg::{amd, SupernodalThreshold};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+use super::ordering;
 use super::LinearSolver;
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
@@ -180,6 +182,8 @@ pub struct SparseCholesky {
     candidates: Vec<Factor>,
     chosen: Option<usize>,
     factored: bool,
+    /// How many block orderings were compared to pick the one in use.
+    orderings_tried: usize,
 }
 
 impl SparseCholesky {
@@ -202,45 +206,18 @@ impl SparseCholesky {
     }
 }
 
-/// AMD on the block pattern, expanded to a scalar permutation (forward, inverse).
-pub(crate) fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), SolverError> {
-    let bperm = block_order(pattern)?;
+/// A block order expanded to a scalar permutation (forward, inverse).
+fn scalar_permutation(pattern: &BlockPattern, block_order: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let n = pattern.dim();
     let mut perm = Vec::with_capacity(n);
-    for &b in &bperm {
+    for &b in block_order {
         perm.extend(pattern.block_start[b]..pattern.block_start[b + 1]);
     }
     let mut inv = vec![0usize; n];
     for (new, &old) in perm.iter().enumerate() {
         inv[old] = new;
     }
-    Ok((perm, inv))
-}
-
-/// AMD on the block pattern: the old block index at each new position.
-pub(crate) fn block_order(pattern: &BlockPattern) -> Result<Vec<usize>, SolverError> {
-    let nb = pattern.num_blocks();
-    let sym = SymbolicSparseColMatRef::new_checked(
-        nb,
-        nb,
-        &pattern.block_col_ptr,
-        None,
-        &pattern.block_row_idx,
-    );
-    let mut bperm = vec![0usize; nb];
-    let mut bperm_inv = vec![0usize; nb];
-    let nnz = pattern.block_row_idx.len();
-    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nb, nnz))
-        .map_err(|_| SolverError::Factorization("out of memory".into()))?;
-    amd::order(
-        &mut bperm,
-        &mut bperm_inv,
-        sym,
-        amd::Control::default(),
-        MemStack::new(&mut mem),
-    )
-    .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
-    Ok(bperm)
+    (perm, inv)
 }
 
 impl LinearSolver for SparseCholesky {
@@ -257,26 +234,31 @@ impl LinearSolver for SparseCholesky {
             None,
             pattern.row_idx.clone(),
         );
-        // The structure of a graph already orders its blocks (AMD on the block graph): then
-        // nothing is permuted at each factorization. Other patterns are ordered here.
-        let owned_order = if pattern.ordered {
-            None
+        // The structure of a graph already orders its blocks: then nothing is permuted at
+        // each factorization. Other patterns (a reduced camera system) are ordered here.
+        let (owned_order, cost) = if pattern.ordered {
+            let identity: Vec<usize> = (0..pattern.num_blocks()).collect();
+            self.orderings_tried = pattern.orderings_tried;
+            (None, ordering::factor_cost(pattern, &identity)?)
         } else {
-            Some(block_amd(pattern)?)
+            let best = ordering::best(pattern)?;
+            self.orderings_tried = best.tried;
+            (Some(scalar_permutation(pattern, &best.order)), best.cost)
         };
         let order = owned_order
             .as_ref()
             .map(|(p, i)| (p.as_slice(), i.as_slice()));
         let thresholds: &[SupernodalThreshold] = match self.choice {
             SupernodalChoice::ByFill => {
-                let simplicial =
-                    Factor::new(sym.as_ref(), order, SupernodalThreshold::FORCE_SIMPLICIAL)?;
-                let fill = simplicial.symbolic.len_val() as f64 / n.max(1) as f64;
-                self.candidates = vec![if fill > SUPERNODAL_FILL_PER_COLUMN {
-                    Factor::new(sym.as_ref(), order, SupernodalThreshold::FORCE_SUPERNODAL)?
+                // nnz(L) is known exactly from the block ordering's cost: no need for a
+                // simplicial analysis first (23 ms on sphere2500) to decide.
+                let fill = cost.nnz / n.max(1) as f64;
+                let threshold = if fill > SUPERNODAL_FILL_PER_COLUMN {
+                    SupernodalThreshold::FORCE_SUPERNODAL
                 } else {
-                    simplicial
-                }];
+                    SupernodalThreshold::FORCE_SIMPLICIAL
+                };
+                self.candidates = vec![Factor::new(sym.as_ref(), order, threshold)?];
                 self.chosen = Some(0);
                 self.pattern = Some(sym);
                 self.factored = false;
@@ -343,8 +325,9 @@ impl LinearSolver for SparseCholesky {
     fn details(&self) -> String {
         match (self.is_supernodal(), self.factor_nnz()) {
             (Some(sn), Some(nnz)) => format!(
-                "{} LLT, block-AMD ordering, nnz(L) = {nnz}",
-                if sn { "supernodal" } else { "simplicial" }
+                "{} LLT, block-AMD ordering (best of {}), nnz(L) = {nnz}",
+                if sn { "supernodal" } else { "simplicial" },
+                self.orderings_tried.max(1)
             ),
             _ => String::from("not factored yet"),
         }

@@ -8,6 +8,7 @@
 
 mod cholesky;
 mod dense;
+pub mod ordering;
 mod pcg;
 mod schur;
 
@@ -78,11 +79,6 @@ impl std::str::FromStr for SolverKind {
             )),
         }
     }
-}
-
-/// AMD on a block pattern: the old block index at each new position.
-pub(crate) fn cholesky_block_order(pattern: &BlockPattern) -> Result<Vec<usize>, SolverError> {
-    cholesky::block_order(pattern)
 }
 
 /// Dense inverse of a small symmetric positive-definite block (stored column-major), via
