@@ -72,6 +72,7 @@ fn lecture_example_singular_until_first_node_fixed() {
         SupernodalChoice::Supernodal,
         SupernodalChoice::Simplicial,
         SupernodalChoice::Measure,
+        SupernodalChoice::Block,
     ] {
         let mut sys = System::new(&g, Box::new(SparseCholesky::new(choice))).unwrap();
         sys.build(&mut g);

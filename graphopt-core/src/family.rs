@@ -186,14 +186,31 @@ fn local_system<const E: usize, const D: usize>(
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
 ) -> Local<D> {
-    // `tr_mul` forms Jᵀ·X column by column from contiguous columns, without a transposed copy.
     let oj = info * jac;
     let oe = info * e;
     Local {
-        h: jac.tr_mul(&oj),
+        h: upper_tr_mul(jac, &oj),
         b: jac.tr_mul(&oe),
         chi2: e.dot(&oe),
     }
+}
+
+/// The upper triangle (rows ≤ columns) of `Jᵀ X`; the strict lower triangle is left zero.
+/// `H` is symmetric and [`scatter`] reads only that triangle, so this halves the work of the
+/// largest product of a linearization. Each entry is a dot product of two contiguous columns.
+#[inline]
+fn upper_tr_mul<const E: usize, const D: usize>(
+    jac: &SMatrix<f64, E, D>,
+    x: &SMatrix<f64, E, D>,
+) -> SMatrix<f64, D, D> {
+    let mut h = SMatrix::<f64, D, D>::zeros();
+    for c in 0..D {
+        let xc = x.column(c);
+        for r in 0..=c {
+            h[(r, c)] = jac.column(r).dot(&xc);
+        }
+    }
+    h
 }
 
 /// [`local_system`] with the IRLS weighting of a robust kernel: `Ω' = ρ'(s)·Ω`, cost `ρ(s)`.
@@ -211,7 +228,7 @@ fn robust_local_system<const E: usize, const D: usize>(
             let [rho, w, _] = k.robustify(e.dot(&oe));
             let oj = (info * jac) * w;
             Local {
-                h: jac.tr_mul(&oj),
+                h: upper_tr_mul(jac, &oj),
                 b: jac.tr_mul(&(oe * w)),
                 chi2: rho,
             }
@@ -262,11 +279,12 @@ fn scatter<S: VertexSet, const D: usize>(
                     }
                 }
             } else {
-                // Stored block is H_lk: rows of l, columns of k.
+                // Stored block is H_lk = H_klᵀ: rows of l, columns of k (read from the upper
+                // triangle of the local system, which is all that is computed).
                 for c in 0..dk {
                     let start = acc.col_ptr[col0 + c] + base;
                     for r in 0..dl {
-                        acc.h[start + r] += local.h[(ol + r, ok + c)];
+                        acc.h[start + r] += local.h[(ok + c, ol + r)];
                     }
                 }
             }

@@ -21,6 +21,7 @@ use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+use super::block_cholesky::BlockFactor;
 use super::ordering;
 use super::LinearSolver;
 use crate::error::SolverError;
@@ -36,14 +37,22 @@ pub const PIVOT_TOLERANCE: f64 = 1e-14;
 /// and the BA reduced systems are faster supernodal.
 pub const SUPERNODAL_FILL_PER_COLUMN: f64 = 14.0;
 
-/// How to choose between simplicial and supernodal factorization.
+/// Average number of entries per column of `L` up to which a pattern already in a
+/// fill-reducing block order is factored by the block factorization of
+/// [`block_cholesky`](super::block_cholesky) (dense blocks, precomputed updates), faster than
+/// faer's scalar simplicial and supernodal codes on sparse factors (measured on the shared
+/// datasets, see `benches/phases.rs`).
+pub const BLOCK_FILL_PER_COLUMN: f64 = 60.0;
+
+/// How to choose between the block, simplicial and supernodal factorizations.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SupernodalChoice {
-    /// Simplicial symbolic analysis first; if `L` has more than
-    /// [`SUPERNODAL_FILL_PER_COLUMN`] entries per column, supernodal instead.
+    /// By the number of entries per column of `L` (known exactly from the ordering): up to
+    /// [`BLOCK_FILL_PER_COLUMN`] the block factorization (for ordered patterns), above
+    /// [`SUPERNODAL_FILL_PER_COLUMN`] supernodal, simplicial in between.
     #[default]
     ByFill,
-    /// Analyze both; time one factorization of each on the first values; keep the faster.
+    /// Analyze all; time one factorization of each on the first values; keep the fastest.
     Measure,
     /// faer's own heuristic.
     FaerAuto,
@@ -51,6 +60,47 @@ pub enum SupernodalChoice {
     Simplicial,
     /// Always supernodal (best for 3D graphs and dense fronts).
     Supernodal,
+    /// Always the block factorization (for a pattern already in a fill-reducing order;
+    /// others fall back to simplicial).
+    Block,
+}
+
+/// One factorization method, analyzed for the pattern.
+enum Candidate {
+    Faer(Factor),
+    Block(BlockFactor),
+}
+
+impl Candidate {
+    fn factor(
+        &mut self,
+        a: SparseColMatRef<'_, usize, f64>,
+        epsilon: f64,
+    ) -> Result<(), SolverError> {
+        match self {
+            Candidate::Faer(f) => f.factor(a, epsilon),
+            Candidate::Block(b) => b.factor(a.val(), epsilon),
+        }
+    }
+    fn solve(&mut self, rhs: &mut [f64]) {
+        match self {
+            Candidate::Faer(f) => f.solve(rhs),
+            Candidate::Block(b) => b.solve(rhs),
+        }
+    }
+    fn kind(&self) -> &'static str {
+        match self {
+            Candidate::Faer(f) if f.is_supernodal() => "supernodal",
+            Candidate::Faer(_) => "simplicial",
+            Candidate::Block(_) => "block",
+        }
+    }
+    fn nnz(&self) -> usize {
+        match self {
+            Candidate::Faer(f) => f.symbolic.len_val(),
+            Candidate::Block(b) => b.len(),
+        }
+    }
 }
 
 struct Factor {
@@ -60,6 +110,61 @@ struct Factor {
     /// Position of every diagonal entry of `L` in `l_values`: a replaced (infinite) or NaN
     /// pivot always shows there, so checking them is enough.
     diag: Vec<usize>,
+    /// For a supernodal factor of an already ordered matrix: its lower triangle, gathered from
+    /// the upper one through a precomputed map. faer's supernodal code reads the lower
+    /// triangle and would otherwise transpose `H` at every factorization (9% of an iteration
+    /// on parking-garage).
+    lower: Option<LowerCopy>,
+}
+
+/// The lower triangle (CSC) of a symmetric matrix stored as its upper triangle.
+struct LowerCopy {
+    pattern: SymbolicSparseColMat<usize>,
+    /// Position in the upper value array of each lower entry.
+    source: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl LowerCopy {
+    fn new(upper: SymbolicSparseColMatRef<'_, usize>) -> Self {
+        let n = upper.ncols();
+        let (col_ptr, row_idx) = (upper.col_ptr(), upper.row_idx());
+        let mut count = vec![0usize; n];
+        for &i in row_idx {
+            count[i] += 1;
+        }
+        let mut lower_ptr = Vec::with_capacity(n + 1);
+        lower_ptr.push(0);
+        for c in &count {
+            lower_ptr.push(lower_ptr.last().unwrap() + c);
+        }
+        let mut fill = lower_ptr[..n].to_vec();
+        let nnz = row_idx.len();
+        let mut lower_rows = vec![0usize; nnz];
+        let mut source = vec![0usize; nnz];
+        // Upper column j, row i becomes lower column i, row j; visiting j in increasing order
+        // keeps the rows of every lower column sorted.
+        for j in 0..n {
+            for p in col_ptr[j]..col_ptr[j + 1] {
+                let i = row_idx[p];
+                lower_rows[fill[i]] = j;
+                source[fill[i]] = p;
+                fill[i] += 1;
+            }
+        }
+        Self {
+            pattern: SymbolicSparseColMat::new_checked(n, n, lower_ptr, None, lower_rows),
+            source,
+            values: vec![0.0; nnz],
+        }
+    }
+
+    fn gather(&mut self, upper_values: &[f64]) -> SparseColMatRef<'_, usize, f64> {
+        for (v, &p) in self.values.iter_mut().zip(&self.source) {
+            *v = upper_values[p];
+        }
+        SparseColMatRef::new(self.pattern.as_ref(), &self.values)
+    }
 }
 
 /// Positions of the diagonal of `L` in its value array.
@@ -113,11 +218,15 @@ impl Factor {
             .map_err(|_| SolverError::Factorization("out of memory".into()))?;
         let l_values = vec![0.0; symbolic.len_val()];
         let diag = diagonal_positions(&symbolic);
+        let lower = (order.is_none()
+            && matches!(symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)))
+        .then(|| LowerCopy::new(a));
         Ok(Self {
             symbolic,
             l_values,
             mem,
             diag,
+            lower,
         })
     }
 
@@ -133,11 +242,15 @@ impl Factor {
             dynamic_regularization_delta: f64::INFINITY,
             dynamic_regularization_epsilon: epsilon,
         };
+        let (a, side) = match &mut self.lower {
+            Some(lower) => (lower.gather(a.val()), Side::Lower),
+            None => (a, Side::Upper),
+        };
         self.symbolic
             .factorize_numeric_llt(
                 &mut self.l_values,
                 a,
-                Side::Upper,
+                side,
                 regularization,
                 Par::Seq,
                 MemStack::new(&mut self.mem),
@@ -179,7 +292,7 @@ pub struct SparseCholesky {
     /// How to choose simplicial or supernodal.
     pub choice: SupernodalChoice,
     pattern: Option<SymbolicSparseColMat<usize>>,
-    candidates: Vec<Factor>,
+    candidates: Vec<Candidate>,
     chosen: Option<usize>,
     factored: bool,
     /// How many block orderings were compared to pick the one in use.
@@ -197,12 +310,17 @@ impl SparseCholesky {
 
     /// Whether the factorization in use is supernodal (after the first `factor`).
     pub fn is_supernodal(&self) -> Option<bool> {
-        self.chosen.map(|c| self.candidates[c].is_supernodal())
+        self.kind().map(|k| k == "supernodal")
+    }
+
+    /// The factorization in use: "block", "simplicial" or "supernodal".
+    pub fn kind(&self) -> Option<&'static str> {
+        self.chosen.map(|c| self.candidates[c].kind())
     }
 
     /// Number of stored entries of the factor `L` in use.
     pub fn factor_nnz(&self) -> Option<usize> {
-        self.chosen.map(|c| self.candidates[c].symbolic.len_val())
+        self.chosen.map(|c| self.candidates[c].nnz())
     }
 }
 
@@ -248,34 +366,36 @@ impl LinearSolver for SparseCholesky {
         let order = owned_order
             .as_ref()
             .map(|(p, i)| (p.as_slice(), i.as_slice()));
-        let thresholds: &[SupernodalThreshold] = match self.choice {
+        let faer = |t| Factor::new(sym.as_ref(), order, t).map(Candidate::Faer);
+        let block = || BlockFactor::new(pattern).map(Candidate::Block);
+        const SIMPLICIAL: SupernodalThreshold = SupernodalThreshold::FORCE_SIMPLICIAL;
+        const SUPERNODAL: SupernodalThreshold = SupernodalThreshold::FORCE_SUPERNODAL;
+        self.candidates = match self.choice {
             SupernodalChoice::ByFill => {
                 // nnz(L) is known exactly from the block ordering's cost: no need for a
                 // simplicial analysis first (23 ms on sphere2500) to decide.
                 let fill = cost.nnz / n.max(1) as f64;
-                let threshold = if fill > SUPERNODAL_FILL_PER_COLUMN {
-                    SupernodalThreshold::FORCE_SUPERNODAL
+                vec![if fill <= BLOCK_FILL_PER_COLUMN && pattern.ordered {
+                    block()?
+                } else if fill > SUPERNODAL_FILL_PER_COLUMN {
+                    faer(SUPERNODAL)?
                 } else {
-                    SupernodalThreshold::FORCE_SIMPLICIAL
-                };
-                self.candidates = vec![Factor::new(sym.as_ref(), order, threshold)?];
-                self.chosen = Some(0);
-                self.pattern = Some(sym);
-                self.factored = false;
-                return Ok(());
+                    faer(SIMPLICIAL)?
+                }]
             }
-            SupernodalChoice::Measure => &[
-                SupernodalThreshold::FORCE_SIMPLICIAL,
-                SupernodalThreshold::FORCE_SUPERNODAL,
-            ],
-            SupernodalChoice::FaerAuto => &[SupernodalThreshold::AUTO],
-            SupernodalChoice::Simplicial => &[SupernodalThreshold::FORCE_SIMPLICIAL],
-            SupernodalChoice::Supernodal => &[SupernodalThreshold::FORCE_SUPERNODAL],
+            SupernodalChoice::Measure => {
+                let mut c = vec![faer(SIMPLICIAL)?, faer(SUPERNODAL)?];
+                if pattern.ordered {
+                    c.push(block()?);
+                }
+                c
+            }
+            SupernodalChoice::FaerAuto => vec![faer(SupernodalThreshold::AUTO)?],
+            SupernodalChoice::Simplicial => vec![faer(SIMPLICIAL)?],
+            SupernodalChoice::Supernodal => vec![faer(SUPERNODAL)?],
+            SupernodalChoice::Block if pattern.ordered => vec![block()?],
+            SupernodalChoice::Block => vec![faer(SIMPLICIAL)?],
         };
-        self.candidates = thresholds
-            .iter()
-            .map(|&t| Factor::new(sym.as_ref(), order, t))
-            .collect::<Result<_, _>>()?;
         self.chosen = (self.candidates.len() == 1).then_some(0);
         self.pattern = Some(sym);
         self.factored = false;
@@ -323,10 +443,9 @@ impl LinearSolver for SparseCholesky {
     }
 
     fn details(&self) -> String {
-        match (self.is_supernodal(), self.factor_nnz()) {
-            (Some(sn), Some(nnz)) => format!(
-                "{} LLT, block-AMD ordering (best of {}), nnz(L) = {nnz}",
-                if sn { "supernodal" } else { "simplicial" },
+        match (self.kind(), self.factor_nnz()) {
+            (Some(kind), Some(nnz)) => format!(
+                "{kind} LLT, block-AMD ordering (best of {}), nnz(L) = {nnz}",
                 self.orderings_tried.max(1)
             ),
             _ => String::from("not factored yet"),

@@ -6,13 +6,17 @@
 //! iteration ([`LinearSolver::factor`]), then right-hand sides ([`LinearSolver::solve`]).
 //! Only slices and index arrays cross this seam.
 
+mod block_cholesky;
 mod cholesky;
 mod dense;
 pub mod ordering;
 mod pcg;
 mod schur;
 
-pub use cholesky::{SparseCholesky, SupernodalChoice, PIVOT_TOLERANCE, SUPERNODAL_FILL_PER_COLUMN};
+pub use cholesky::{
+    SparseCholesky, SupernodalChoice, BLOCK_FILL_PER_COLUMN, PIVOT_TOLERANCE,
+    SUPERNODAL_FILL_PER_COLUMN,
+};
 pub use dense::DenseCholesky;
 pub use pcg::Pcg;
 pub use schur::{Schur, SchurInner};

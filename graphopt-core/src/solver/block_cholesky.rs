@@ -1,0 +1,556 @@
+//! Block-sparse Cholesky `H = L Lᵀ` with dense `d × d` blocks, for very sparse factors.
+//!
+//! On 2D pose graphs `L` has a handful of 3 × 3 blocks per block column (Intel: 9 scalar
+//! entries per column). There faer's scalar simplicial factorization spends its time finding
+//! the pattern of every row again at each factorization, and the supernodal one dispatching
+//! tiny dense kernels; neither is near the few hundred thousand multiply-adds the factor
+//! needs. This factor is computed once symbolically on the *block* graph: the pattern of `L`
+//! in blocks, where each entry of `H` goes, and, for every block column, the target of each
+//! of its outer-product updates. A numeric factorization is then a fixed sequence of small
+//! dense operations with no search (right-looking, column by column).
+//!
+//! It is used by [`SparseCholesky`](super::SparseCholesky) for patterns already in a
+//! fill-reducing order whose factor is sparse (see [`super::BLOCK_FILL_PER_COLUMN`]).
+
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::SymbolicSparseColMatRef;
+use faer::Side;
+
+use crate::error::SolverError;
+use crate::structure::BlockPattern;
+
+/// The symbolic and numeric block factor.
+///
+/// Block column `j` of `L` is stored as one dense column-major panel of `panel_rows[j] × dim[j]`
+/// values: the diagonal block's rows first, then each off-diagonal block's rows.
+pub(crate) struct BlockFactor {
+    /// Dimension and first scalar index of each block.
+    dim: Vec<usize>,
+    start: Vec<usize>,
+    /// Blocks of `L` by block column: `rows[col_ptr[j]]` is the diagonal `j`, then the
+    /// off-diagonal block rows in increasing order.
+    col_ptr: Vec<usize>,
+    rows: Vec<usize>,
+    /// First row of each block within its column's panel.
+    row_in_panel: Vec<usize>,
+    /// Offset of each panel in `values`, and its number of rows.
+    panel_base: Vec<usize>,
+    panel_rows: Vec<usize>,
+    /// Position in `values` of each entry of `H`'s upper value array.
+    scatter: Vec<usize>,
+    /// Per block column `j`, for every pair `(a, b)` of its off-diagonal blocks with `a ≤ b`
+    /// (in that order), the block of `L` that `L_bj L_ajᵀ` updates; `update_ptr[j]` starts
+    /// column `j`'s list.
+    update_ptr: Vec<usize>,
+    update_target: Vec<u32>,
+    values: Vec<f64>,
+    /// The common dimension of all blocks, if they share one: then the dense kernels are
+    /// compiled for it (fully unrolled).
+    uniform: Option<usize>,
+}
+
+impl BlockFactor {
+    /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order.
+    pub(crate) fn new(pattern: &BlockPattern) -> Result<Self, SolverError> {
+        let nb = pattern.num_blocks();
+        let sym = SymbolicSparseColMatRef::new_checked(
+            nb,
+            nb,
+            &pattern.block_col_ptr,
+            None,
+            &pattern.block_row_idx,
+        );
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Identity, params)
+                .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
+        let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
+            unreachable!("simplicial was forced");
+        };
+        let col_ptr = l.col_ptr().to_vec();
+        let rows = l.row_idx().to_vec();
+        let dim = pattern.block_dim.clone();
+        let start = pattern.block_start.clone();
+        let mut row_in_panel = Vec::with_capacity(rows.len());
+        let mut panel_base = Vec::with_capacity(nb + 1);
+        let mut panel_rows = Vec::with_capacity(nb);
+        let mut len = 0;
+        for j in 0..nb {
+            if rows[col_ptr[j]] != j {
+                return Err(SolverError::Factorization(
+                    "block factor: diagonal not first in its column".into(),
+                ));
+            }
+            let mut r = 0;
+            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
+                row_in_panel.push(r);
+                r += dim[i];
+            }
+            panel_base.push(len);
+            panel_rows.push(r);
+            len += r * dim[j];
+        }
+        panel_base.push(len);
+        let position = |i: usize, j: usize| -> Option<usize> {
+            let col = &rows[col_ptr[j]..col_ptr[j + 1]];
+            col.binary_search(&i).ok().map(|k| col_ptr[j] + k)
+        };
+        let missing = || SolverError::Factorization("block factor: block missing from L".into());
+        // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
+        // block (J, I), local row c − start(J), local column r − start(I).
+        let mut scatter = Vec::with_capacity(pattern.nnz());
+        for jb in 0..nb {
+            let block_rows =
+                &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]];
+            for c in start[jb]..start[jb] + dim[jb] {
+                let mut k = 0;
+                for p in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
+                    let r = pattern.row_idx[p];
+                    // Rows come in increasing order, so do their blocks.
+                    while start[block_rows[k]] + dim[block_rows[k]] <= r {
+                        k += 1;
+                    }
+                    let ib = block_rows[k];
+                    let blk = position(jb, ib).ok_or_else(missing)?;
+                    scatter.push(
+                        panel_base[ib]
+                            + (r - start[ib]) * panel_rows[ib]
+                            + row_in_panel[blk]
+                            + (c - start[jb]),
+                    );
+                }
+            }
+        }
+        let mut update_ptr = Vec::with_capacity(nb + 1);
+        let mut update_target = Vec::new();
+        update_ptr.push(0);
+        for j in 0..nb {
+            let off = &rows[col_ptr[j] + 1..col_ptr[j + 1]];
+            for (a, &ia) in off.iter().enumerate() {
+                for &ib in &off[a..] {
+                    update_target.push(position(ib, ia).ok_or_else(missing)? as u32);
+                }
+            }
+            update_ptr.push(update_target.len());
+        }
+        if update_target.len() > u32::MAX as usize || rows.len() > u32::MAX as usize {
+            return Err(SolverError::Factorization("block factor: too large".into()));
+        }
+        Ok(Self {
+            dim,
+            start,
+            col_ptr,
+            rows,
+            row_in_panel,
+            panel_base,
+            panel_rows,
+            scatter,
+            update_ptr,
+            update_target,
+            values: vec![0.0; len],
+            uniform: pattern
+                .block_dim
+                .first()
+                .copied()
+                .filter(|&d| pattern.block_dim.iter().all(|&e| e == d)),
+        })
+    }
+
+    /// Scalar entries stored for `L` (whole diagonal blocks).
+    pub(crate) fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Factors the matrix with upper values `a` (in the analyzed pattern). A pivot at or below
+    /// `epsilon`, or not finite, means `H` is not positive definite there.
+    pub(crate) fn factor(&mut self, a: &[f64], epsilon: f64) -> Result<(), SolverError> {
+        self.values.iter_mut().for_each(|v| *v = 0.0);
+        for (&q, &v) in self.scatter.iter().zip(a) {
+            self.values[q] = v;
+        }
+        match self.uniform {
+            Some(1) => self.factor_uniform::<1>(epsilon),
+            Some(2) => self.factor_uniform::<2>(epsilon),
+            Some(3) => self.factor_uniform::<3>(epsilon),
+            Some(6) => self.factor_uniform::<6>(epsilon),
+            _ => self.factor_mixed(epsilon),
+        }
+    }
+
+    /// [`factor`](Self::factor) when every block is `D × D`: the updates are fixed-size
+    /// products on stack copies of the blocks.
+    fn factor_uniform<const D: usize>(&mut self, epsilon: f64) -> Result<(), SolverError> {
+        let nb = self.dim.len();
+        for j in 0..nb {
+            let rj = self.panel_rows[j];
+            let (left, right) = self.values.split_at_mut(self.panel_base[j + 1]);
+            let panel = &mut left[self.panel_base[j]..];
+            dense_llt(panel, rj, D, epsilon).map_err(|c| SolverError::NotPositiveDefinite {
+                column: Some(self.start[j] + c),
+            })?;
+            solve_lower_transpose_right(panel, rj, D);
+            let panel = &*panel;
+            let (c0, c1) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            let mut u = self.update_ptr[j];
+            for a in c0 + 1..c1 {
+                let ia = self.rows[a];
+                let la = load_block::<D>(panel, rj, self.row_in_panel[a]);
+                let base_a = self.panel_base[ia] - self.panel_base[j + 1];
+                let rows_a = self.panel_rows[ia];
+                for b in a..c1 {
+                    let lb = load_block::<D>(panel, rj, self.row_in_panel[b]);
+                    let t = self.update_target[u] as usize;
+                    u += 1;
+                    let t0 = base_a + self.row_in_panel[t];
+                    for c in 0..D {
+                        let col = &mut right[t0 + c * rows_a..][..D];
+                        for (r, x) in col.iter_mut().enumerate() {
+                            let mut acc = 0.0;
+                            for k in 0..D {
+                                acc += lb[k][r] * la[k][c];
+                            }
+                            *x -= acc;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// [`factor`](Self::factor) for blocks of different dimensions.
+    fn factor_mixed(&mut self, epsilon: f64) -> Result<(), SolverError> {
+        let nb = self.dim.len();
+        for j in 0..nb {
+            let (dj, rj) = (self.dim[j], self.panel_rows[j]);
+            let (left, right) = self.values.split_at_mut(self.panel_base[j + 1]);
+            let panel = &mut left[self.panel_base[j]..];
+            dense_llt(panel, rj, dj, epsilon).map_err(|c| SolverError::NotPositiveDefinite {
+                column: Some(self.start[j] + c),
+            })?;
+            // The off-diagonal rows: L_ij ← A_ij L_jj⁻ᵀ.
+            solve_lower_transpose_right(panel, rj, dj);
+            let panel = &*panel;
+            // Outer-product updates of later columns: L_{b,a} −= L_bj L_ajᵀ.
+            let (c0, c1) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            let mut u = self.update_ptr[j];
+            for a in c0 + 1..c1 {
+                let ia = self.rows[a];
+                let (ra, da) = (self.row_in_panel[a], self.dim[ia]);
+                let (base_a, rows_a) = (
+                    self.panel_base[ia] - self.panel_base[j + 1],
+                    self.panel_rows[ia],
+                );
+                for b in a..c1 {
+                    let (rb, db) = (self.row_in_panel[b], self.dim[self.rows[b]]);
+                    let t = self.update_target[u] as usize;
+                    u += 1;
+                    let t0 = base_a + self.row_in_panel[t];
+                    for c in 0..da {
+                        let col = &mut right[t0 + c * rows_a..][..db];
+                        for k in 0..dj {
+                            let l_ak = panel[k * rj + ra + c];
+                            let lb = &panel[k * rj + rb..][..db];
+                            for (x, &y) in col.iter_mut().zip(lb) {
+                                *x -= y * l_ak;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Overwrites `x` with `(L Lᵀ)⁻¹ x`.
+    pub(crate) fn solve(&self, x: &mut [f64]) {
+        match self.uniform {
+            Some(1) => self.solve_uniform::<1>(x),
+            Some(2) => self.solve_uniform::<2>(x),
+            Some(3) => self.solve_uniform::<3>(x),
+            Some(6) => self.solve_uniform::<6>(x),
+            _ => self.solve_mixed(x),
+        }
+    }
+
+    /// [`solve`](Self::solve) when every block is `D × D`.
+    fn solve_uniform<const D: usize>(&self, x: &mut [f64]) {
+        let nb = self.dim.len();
+        for j in 0..nb {
+            let (rj, s) = (self.panel_rows[j], self.start[j]);
+            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            let mut v = [0.0; D];
+            v.copy_from_slice(&x[s..s + D]);
+            for c in 0..D {
+                v[c] /= panel[c * rj + c];
+                for r in c + 1..D {
+                    v[r] -= panel[c * rj + r] * v[c];
+                }
+            }
+            x[s..s + D].copy_from_slice(&v);
+            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
+                let (si, ri) = (self.start[self.rows[p]], self.row_in_panel[p]);
+                let xi = &mut x[si..si + D];
+                for (c, &vc) in v.iter().enumerate() {
+                    let col = &panel[c * rj + ri..][..D];
+                    for (xr, &l) in xi.iter_mut().zip(col) {
+                        *xr -= l * vc;
+                    }
+                }
+            }
+        }
+        for j in (0..nb).rev() {
+            let (rj, s) = (self.panel_rows[j], self.start[j]);
+            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            let mut v = [0.0; D];
+            v.copy_from_slice(&x[s..s + D]);
+            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
+                let (si, ri) = (self.start[self.rows[p]], self.row_in_panel[p]);
+                let xi = &x[si..si + D];
+                for (c, vc) in v.iter_mut().enumerate() {
+                    let col = &panel[c * rj + ri..][..D];
+                    let mut acc = 0.0;
+                    for (&l, &xr) in col.iter().zip(xi) {
+                        acc += l * xr;
+                    }
+                    *vc -= acc;
+                }
+            }
+            for c in (0..D).rev() {
+                for r in c + 1..D {
+                    v[c] -= panel[c * rj + r] * v[r];
+                }
+                v[c] /= panel[c * rj + c];
+            }
+            x[s..s + D].copy_from_slice(&v);
+        }
+    }
+
+    /// [`solve`](Self::solve) for blocks of different dimensions.
+    fn solve_mixed(&self, x: &mut [f64]) {
+        let nb = self.dim.len();
+        // L y = x.
+        for j in 0..nb {
+            let (dj, rj, s) = (self.dim[j], self.panel_rows[j], self.start[j]);
+            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            for c in 0..dj {
+                let v = x[s + c] / panel[c * rj + c];
+                x[s + c] = v;
+                for r in c + 1..dj {
+                    x[s + r] -= panel[c * rj + r] * v;
+                }
+            }
+            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
+                let i = self.rows[p];
+                let (si, di, ri) = (self.start[i], self.dim[i], self.row_in_panel[p]);
+                for c in 0..dj {
+                    let v = x[s + c];
+                    for r in 0..di {
+                        x[si + r] -= panel[c * rj + ri + r] * v;
+                    }
+                }
+            }
+        }
+        // Lᵀ z = y.
+        for j in (0..nb).rev() {
+            let (dj, rj, s) = (self.dim[j], self.panel_rows[j], self.start[j]);
+            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
+                let i = self.rows[p];
+                let (si, di, ri) = (self.start[i], self.dim[i], self.row_in_panel[p]);
+                for c in 0..dj {
+                    let mut acc = 0.0;
+                    for r in 0..di {
+                        acc += panel[c * rj + ri + r] * x[si + r];
+                    }
+                    x[s + c] -= acc;
+                }
+            }
+            for c in (0..dj).rev() {
+                let mut v = x[s + c];
+                for r in c + 1..dj {
+                    v -= panel[c * rj + r] * x[s + r];
+                }
+                x[s + c] = v / panel[c * rj + c];
+            }
+        }
+    }
+}
+
+/// Block `(row0.., 0..D)` of a column-major panel with `ld` rows, as columns.
+#[inline(always)]
+fn load_block<const D: usize>(panel: &[f64], ld: usize, row0: usize) -> [[f64; D]; D] {
+    let mut m = [[0.0; D]; D];
+    for (k, col) in m.iter_mut().enumerate() {
+        col.copy_from_slice(&panel[k * ld + row0..][..D]);
+    }
+    m
+}
+
+/// In-place Cholesky of the leading `d × d` block of a column-major panel with `ld` rows
+/// (lower triangle). Returns the local column of a pivot at or below `epsilon` (or NaN).
+fn dense_llt(panel: &mut [f64], ld: usize, d: usize, epsilon: f64) -> Result<(), usize> {
+    for c in 0..d {
+        let mut v = panel[c * ld + c];
+        for k in 0..c {
+            v -= panel[k * ld + c] * panel[k * ld + c];
+        }
+        // NaN fails `v > epsilon` too.
+        if v.is_nan() || v <= epsilon || v.is_infinite() {
+            return Err(c);
+        }
+        let v = v.sqrt();
+        panel[c * ld + c] = v;
+        for r in c + 1..d {
+            let mut x = panel[c * ld + r];
+            for k in 0..c {
+                x -= panel[k * ld + r] * panel[k * ld + c];
+            }
+            panel[c * ld + r] = x / v;
+        }
+    }
+    Ok(())
+}
+
+/// `B ← B L⁻ᵀ` for the rows `d..ld` of the panel, `L` its factored leading `d × d` block.
+fn solve_lower_transpose_right(panel: &mut [f64], ld: usize, d: usize) {
+    // Column c of X: X_c = (B_c − Σ_{k<c} X_k L_ck) / L_cc.
+    for c in 0..d {
+        let lcc = panel[c * ld + c];
+        for k in 0..c {
+            let lck = panel[k * ld + c];
+            let (lo, hi) = panel.split_at_mut(c * ld);
+            let xk = &lo[k * ld + d..k * ld + ld];
+            for (x, &y) in hi[d..ld].iter_mut().zip(xk) {
+                *x -= y * lck;
+            }
+        }
+        for x in &mut panel[c * ld + d..c * ld + ld] {
+            *x /= lcc;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::{ordering, DenseCholesky};
+
+    /// A random sparse SPD matrix on a random block graph (a chain plus random links), in a
+    /// fill-reducing block order, with the given block dimensions.
+    fn random_system(dims: &[usize], links: usize, seed: u64) -> (BlockPattern, Vec<f64>) {
+        let nb = dims.len();
+        let mut state = seed;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut adj = vec![Vec::new(); nb];
+        for j in 1..nb {
+            adj[j].push(j - 1);
+        }
+        for _ in 0..links {
+            let (a, b) = ((next() * nb as f64) as usize, (next() * nb as f64) as usize);
+            if a != b {
+                adj[a.max(b)].push(a.min(b));
+            }
+        }
+        let p = BlockPattern::from_block_adjacency(dims.to_vec(), adj).unwrap();
+        // Reorder the blocks by AMD, as the graph structure does.
+        let order = ordering::amd_order(&p).unwrap();
+        let mut inv = vec![0; nb];
+        for (new, &old) in order.iter().enumerate() {
+            inv[old] = new;
+        }
+        let mut adj = vec![Vec::new(); nb];
+        for j in 0..nb {
+            for &i in &p.block_row_idx[p.block_col_ptr[j]..p.block_col_ptr[j + 1]] {
+                if i != j {
+                    adj[inv[i].max(inv[j])].push(inv[i].min(inv[j]));
+                }
+            }
+        }
+        let dims = order.iter().map(|&o| dims[o]).collect();
+        let mut p = BlockPattern::from_block_adjacency(dims, adj).unwrap();
+        p.ordered = true;
+        // Values: random off-diagonal entries, a dominant diagonal.
+        let mut values: Vec<f64> = (0..p.nnz()).map(|_| next() - 0.5).collect();
+        for j in 0..p.dim() {
+            values[p.diag_index(j)] = 2.0 + p.dim() as f64 * 0.5;
+        }
+        (p, values)
+    }
+
+    fn check_against_dense(dims: &[usize], links: usize, seed: u64) {
+        let (p, values) = random_system(dims, links, seed);
+        let mut f = BlockFactor::new(&p).unwrap();
+        f.factor(&values, 1e-12).unwrap();
+        let rhs: Vec<f64> = (0..p.dim()).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut x = rhs.clone();
+        f.solve(&mut x);
+        let h = DenseCholesky::densify(&p, &values);
+        let residual = &h * nalgebra::DVector::from_column_slice(&x)
+            - nalgebra::DVector::from_column_slice(&rhs);
+        assert!(
+            residual.norm() < 1e-10,
+            "dims {dims:?}: residual {}",
+            residual.norm()
+        );
+    }
+
+    #[test]
+    fn solves_like_dense_cholesky_for_every_specialized_dimension() {
+        for d in [1, 2, 3, 6] {
+            check_against_dense(&[d; 40], 30, d as u64);
+        }
+        // A dimension without a specialized kernel takes the general path.
+        check_against_dense(&[4; 30], 25, 9);
+    }
+
+    #[test]
+    fn solves_like_dense_cholesky_with_mixed_block_sizes() {
+        // Poses and landmarks of 2D SLAM: 3 and 2.
+        let dims: Vec<usize> = (0..60).map(|i| if i % 3 == 0 { 2 } else { 3 }).collect();
+        check_against_dense(&dims, 50, 7);
+    }
+
+    #[test]
+    fn refactoring_with_new_values_reuses_the_analysis() {
+        let (p, mut values) = random_system(&[3; 50], 40, 3);
+        let mut f = BlockFactor::new(&p).unwrap();
+        f.factor(&values, 1e-12).unwrap();
+        for v in &mut values {
+            *v *= 2.0;
+        }
+        f.factor(&values, 1e-12).unwrap();
+        let mut x = vec![1.0; p.dim()];
+        f.solve(&mut x);
+        let h = DenseCholesky::densify(&p, &values);
+        let r = &h * nalgebra::DVector::from_column_slice(&x)
+            - nalgebra::DVector::from_element(p.dim(), 1.0);
+        assert!(r.norm() < 1e-10);
+    }
+
+    #[test]
+    fn a_singular_or_indefinite_matrix_is_reported_with_its_column() {
+        let (p, mut values) = random_system(&[3; 20], 10, 5);
+        // Make scalar column 31 (block 10) negative on the diagonal.
+        values[p.diag_index(31)] = -1.0;
+        let mut f = BlockFactor::new(&p).unwrap();
+        match f.factor(&values, 1e-12) {
+            Err(SolverError::NotPositiveDefinite { column: Some(c) }) => assert!(c <= 31),
+            other => panic!("expected a non-positive pivot, got {other:?}"),
+        }
+        // A NaN never passes as a pivot.
+        values[p.diag_index(31)] = f64::NAN;
+        assert!(f.factor(&values, 1e-12).is_err());
+    }
+}
