@@ -68,25 +68,12 @@ impl BlockPattern {
     /// `i < j` it holds (any order, duplicates allowed; the diagonal is added).
     pub fn from_block_adjacency(
         block_dim: Vec<usize>,
-        mut adj: Vec<Vec<usize>>,
+        adj: Vec<Vec<usize>>,
     ) -> Result<Self, OptimizeError> {
-        let nb = block_dim.len();
-        let mut block_start = Vec::with_capacity(nb + 1);
-        block_start.push(0);
-        for &d in &block_dim {
-            block_start.push(block_start.last().unwrap() + d);
-        }
-        let mut block_col_ptr = Vec::with_capacity(nb + 1);
-        let mut block_row_idx = Vec::new();
-        block_col_ptr.push(0);
-        for (j, rows) in adj.iter_mut().enumerate() {
-            rows.push(j);
-            rows.sort_unstable();
-            rows.dedup();
-            block_row_idx.extend_from_slice(rows);
-            block_col_ptr.push(block_row_idx.len());
-        }
-        drop(adj);
+        let mut p = Self::blocks_only(block_dim, adj);
+        let nb = p.num_blocks();
+        let (block_dim, block_start) = (&p.block_dim, &p.block_start);
+        let (block_col_ptr, block_row_idx) = (&p.block_col_ptr, &p.block_row_idx);
         let n = block_start[nb];
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
@@ -104,17 +91,41 @@ impl BlockPattern {
         if row_idx.len() > u32::MAX as usize {
             return Err(OptimizeError::TooLarge);
         }
-        Ok(Self {
+        p.col_ptr = col_ptr;
+        p.row_idx = row_idx;
+        Ok(p)
+    }
+
+    /// The block level of [`from_block_adjacency`](Self::from_block_adjacency) only (the scalar
+    /// arrays left empty): enough to order the blocks and count the cost of a factorization.
+    fn blocks_only(block_dim: Vec<usize>, mut adj: Vec<Vec<usize>>) -> Self {
+        let nb = block_dim.len();
+        let mut block_start = Vec::with_capacity(nb + 1);
+        block_start.push(0);
+        for &d in &block_dim {
+            block_start.push(block_start.last().unwrap() + d);
+        }
+        let mut block_col_ptr = Vec::with_capacity(nb + 1);
+        let mut block_row_idx = Vec::new();
+        block_col_ptr.push(0);
+        for (j, rows) in adj.iter_mut().enumerate() {
+            rows.push(j);
+            rows.sort_unstable();
+            rows.dedup();
+            block_row_idx.extend_from_slice(rows);
+            block_col_ptr.push(block_row_idx.len());
+        }
+        Self {
             block_dim,
             block_start,
             block_col_ptr,
             block_row_idx,
-            col_ptr,
-            row_idx,
+            col_ptr: Vec::new(),
+            row_idx: Vec::new(),
             num_kept_blocks: nb,
             ordered: false,
             orderings_tried: 0,
-        })
+        }
     }
 
     /// Number of scalar unknowns.
@@ -233,10 +244,10 @@ impl Structure {
         let kept_adj = block_adjacency(graph, &block_of, nb, |i, j| {
             i < num_kept_blocks && j < num_kept_blocks
         });
-        let kept = BlockPattern::from_block_adjacency(
+        let kept = BlockPattern::blocks_only(
             block_dim[..num_kept_blocks].to_vec(),
             kept_adj[..num_kept_blocks].to_vec(),
-        )?;
+        );
         let best = crate::solver::ordering::best(&kept).map_err(OptimizeError::Solver)?;
         let order = best.order;
         let mut new_of_old: Vec<u32> = (0..nb as u32).collect();
