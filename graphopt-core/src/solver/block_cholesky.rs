@@ -12,13 +12,7 @@
 //! It is used by [`SparseCholesky`](super::SparseCholesky) for patterns already in a
 //! fill-reducing order whose factor is sparse (see [`super::BLOCK_FILL_PER_COLUMN`]).
 
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
-};
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::SymbolicSparseColMatRef;
-use faer::Side;
-
+use super::ordering;
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
 
@@ -56,25 +50,7 @@ impl BlockFactor {
     /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order.
     pub(crate) fn new(pattern: &BlockPattern) -> Result<Self, SolverError> {
         let nb = pattern.num_blocks();
-        let sym = SymbolicSparseColMatRef::new_checked(
-            nb,
-            nb,
-            &pattern.block_col_ptr,
-            None,
-            &pattern.block_row_idx,
-        );
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-            ..Default::default()
-        };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Identity, params)
-                .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
-        let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
-            unreachable!("simplicial was forced");
-        };
-        let col_ptr = l.col_ptr().to_vec();
-        let rows = l.row_idx().to_vec();
+        let (col_ptr, rows) = ordering::factor_pattern(pattern, None)?;
         let dim = pattern.block_dim.clone();
         let start = pattern.block_start.clone();
         let mut row_in_panel = Vec::with_capacity(rows.len());

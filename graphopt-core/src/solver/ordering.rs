@@ -46,15 +46,49 @@ pub struct FactorCost {
 
 /// AMD on the block graph: the old block index at each new position.
 pub fn amd_order(pattern: &BlockPattern) -> Result<Vec<usize>, SolverError> {
+    amd_of(block_graph(pattern))
+}
+
+/// The upper block pattern of `H` as a faer symbolic matrix.
+fn block_graph(pattern: &BlockPattern) -> SymbolicSparseColMatRef<'_, usize> {
     let nb = pattern.num_blocks();
-    let sym = SymbolicSparseColMatRef::new_checked(
+    SymbolicSparseColMatRef::new_checked(
         nb,
         nb,
         &pattern.block_col_ptr,
         None,
         &pattern.block_row_idx,
-    );
-    amd_of(sym)
+    )
+}
+
+/// The block pattern of `L` (by column, rows sorted, the diagonal first) when the blocks are
+/// factored in `order` (old block index at each new position; `None`: as they are), in the
+/// new numbering: `(column pointers, block rows)`.
+pub(crate) fn factor_pattern(
+    pattern: &BlockPattern,
+    order: Option<&[usize]>,
+) -> Result<(Vec<usize>, Vec<usize>), SolverError> {
+    let nb = pattern.num_blocks();
+    let mut inv = vec![0usize; if order.is_some() { nb } else { 0 }];
+    let ordering = match order {
+        Some(order) => {
+            for (new, &old) in order.iter().enumerate() {
+                inv[old] = new;
+            }
+            SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(order, &inv, nb))
+        }
+        None => SymmetricOrdering::Identity,
+    };
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+        ..Default::default()
+    };
+    let symbolic = factorize_symbolic_cholesky(block_graph(pattern), Side::Upper, ordering, params)
+        .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
+    let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
+        unreachable!("simplicial was forced");
+    };
+    Ok((l.col_ptr().to_vec(), l.row_idx().to_vec()))
 }
 
 fn amd_of(sym: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, SolverError> {
@@ -78,29 +112,7 @@ fn amd_of(sym: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, SolverE
 /// new position), from the block elimination structure weighted by block dimensions.
 pub fn factor_cost(pattern: &BlockPattern, order: &[usize]) -> Result<FactorCost, SolverError> {
     let nb = pattern.num_blocks();
-    let mut inv = vec![0usize; nb];
-    for (new, &old) in order.iter().enumerate() {
-        inv[old] = new;
-    }
-    let sym = SymbolicSparseColMatRef::new_checked(
-        nb,
-        nb,
-        &pattern.block_col_ptr,
-        None,
-        &pattern.block_row_idx,
-    );
-    let perm = faer::perm::PermRef::new_checked(order, &inv, nb);
-    let params = CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-        ..Default::default()
-    };
-    let symbolic =
-        factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Custom(perm), params)
-            .map_err(|e| SolverError::Factorization(format!("{e:?}")))?;
-    let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() else {
-        unreachable!("simplicial was forced");
-    };
-    let (col_ptr, row_idx) = (l.col_ptr(), l.row_idx());
+    let (col_ptr, row_idx) = factor_pattern(pattern, Some(order))?;
     let mut cost = FactorCost {
         nnz: 0.0,
         flops: 0.0,
