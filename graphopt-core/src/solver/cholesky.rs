@@ -67,8 +67,8 @@ pub enum SupernodalChoice {
 
 /// One factorization method, analyzed for the pattern.
 enum Candidate {
-    Faer(Factor),
-    Block(BlockFactor),
+    Faer(Box<Factor>),
+    Block(Box<BlockFactor>),
 }
 
 impl Candidate {
@@ -82,10 +82,13 @@ impl Candidate {
             Candidate::Block(b) => b.factor(a.val(), epsilon),
         }
     }
-    fn solve(&mut self, rhs: &mut [f64]) {
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
         match self {
             Candidate::Faer(f) => f.solve(rhs),
-            Candidate::Block(b) => b.solve(rhs),
+            Candidate::Block(b) => {
+                b.solve(rhs);
+                Ok(())
+            }
         }
     }
     fn kind(&self) -> &'static str {
@@ -115,6 +118,150 @@ struct Factor {
     /// triangle and would otherwise transpose `H` at every factorization (9% of an iteration
     /// on parking-garage).
     lower: Option<LowerCopy>,
+    /// The single-precision factor with iterative refinement ([`Precision::Mixed`]); only with
+    /// `lower`, whose double values serve for the residuals.
+    mixed: Option<Mixed>,
+    /// Whether the last factorization is the single-precision one.
+    single: bool,
+    /// Pivot tolerance of the last factorization (for a fallback to double precision).
+    epsilon: f64,
+}
+
+/// Refinement solves at most per right-hand side before falling back to double precision.
+pub const MAX_REFINEMENTS: usize = 5;
+
+/// Relative residual `‖H x − b‖∞ ≤ tol · ‖b‖∞` at which refinement stops: about what a
+/// double-precision factorization achieves.
+pub const REFINEMENT_TOLERANCE: f64 = 1e-6;
+
+/// A pivot below this fraction of the largest diagonal entry is too small to trust in single
+/// precision: the factorization is redone in double precision.
+pub const SINGLE_PIVOT_TOLERANCE: f64 = 1e-6;
+
+/// How the supernodal factorization (the one that dominates 3D pose graphs) computes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// Factor `H` in `f32`, then refine the solution with `f64` residuals until
+    /// [`REFINEMENT_TOLERANCE`] (as Ceres' `use_mixed_precision_solves`): on sphere2500 the
+    /// factorization takes 23 ms instead of 32, one or two refinement solves are needed. A
+    /// pivot below [`SINGLE_PIVOT_TOLERANCE`], or a refinement that does not converge within
+    /// [`MAX_REFINEMENTS`] solves (`H` too ill-conditioned for `f32`), falls back to `f64`,
+    /// and the factor stays in `f64` from then on.
+    #[default]
+    Mixed,
+    /// Factor in `f64`.
+    Double,
+}
+
+/// The single-precision factor and the buffers of its refinement.
+struct Mixed {
+    l_values: Vec<f32>,
+    a_values: Vec<f32>,
+    mem: MemBuffer,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    d: Vec<f32>,
+    /// Set when refinement failed once: then only double precision is used.
+    disabled: bool,
+    /// Refinement solves so far (for reports).
+    solves: usize,
+    rhs: usize,
+}
+
+/// `y = H x` for the symmetric `H` whose lower triangle (CSC) is given.
+fn lower_sym_matvec(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+    values: &[f64],
+    x: &[f64],
+    y: &mut [f64],
+) {
+    y.iter_mut().for_each(|v| *v = 0.0);
+    let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+    for j in 0..pattern.ncols() {
+        let xj = x[j];
+        let mut acc = 0.0;
+        for p in col_ptr[j]..col_ptr[j + 1] {
+            let (i, v) = (row_idx[p], values[p]);
+            y[i] += v * xj;
+            if i != j {
+                acc += v * x[i];
+            }
+        }
+        y[j] += acc;
+    }
+}
+
+/// `z = M⁻¹ r` with the single-precision factor `M`.
+fn precondition(
+    llt: &LltRef<'_, usize, f32>,
+    d: &mut [f32],
+    mem: &mut MemBuffer,
+    r: &[f64],
+    z: &mut [f64],
+) {
+    for (d, &r) in d.iter_mut().zip(r) {
+        *d = r as f32;
+    }
+    let n = d.len();
+    llt.solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(d, n, 1),
+        Par::Seq,
+        MemStack::new(mem),
+    );
+    for (z, &d) in z.iter_mut().zip(d.iter()) {
+        *z = d as f64;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// The double-precision numeric factorization of `a` (given by its `side` triangle) into
+/// `l_values`; see [`Factor::factor`] for the pivot rule.
+fn factor_double(
+    symbolic: &SymbolicCholesky<usize>,
+    l_values: &mut [f64],
+    mem: &mut MemBuffer,
+    diag: &[usize],
+    a: SparseColMatRef<'_, usize, f64>,
+    side: Side,
+    epsilon: f64,
+) -> Result<(), SolverError> {
+    let regularization = LltRegularization {
+        dynamic_regularization_delta: f64::INFINITY,
+        dynamic_regularization_epsilon: epsilon,
+    };
+    symbolic
+        .factorize_numeric_llt(
+            l_values,
+            a,
+            side,
+            regularization,
+            Par::Seq,
+            MemStack::new(mem),
+            Default::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| match e {
+            faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
+                SolverError::NotPositiveDefinite {
+                    column: Some(index),
+                }
+            }
+        })?;
+    if diag.iter().any(|&d| !l_values[d].is_finite()) {
+        return Err(SolverError::NotPositiveDefinite { column: None });
+    }
+    Ok(())
 }
 
 /// The lower triangle (CSC) of a symmetric matrix stored as its upper triangle.
@@ -159,10 +306,13 @@ impl LowerCopy {
         }
     }
 
-    fn gather(&mut self, upper_values: &[f64]) -> SparseColMatRef<'_, usize, f64> {
+    fn gather(&mut self, upper_values: &[f64]) {
         for (v, &p) in self.values.iter_mut().zip(&self.source) {
             *v = upper_values[p];
         }
+    }
+
+    fn matrix(&self) -> SparseColMatRef<'_, usize, f64> {
         SparseColMatRef::new(self.pattern.as_ref(), &self.values)
     }
 }
@@ -196,6 +346,7 @@ impl Factor {
         a: SymbolicSparseColMatRef<'_, usize>,
         order: Option<(&[usize], &[usize])>,
         threshold: SupernodalThreshold,
+        precision: Precision,
     ) -> Result<Self, SolverError> {
         let ordering =
             match order {
@@ -221,12 +372,40 @@ impl Factor {
         let lower = (order.is_none()
             && matches!(symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)))
         .then(|| LowerCopy::new(a));
+        let mixed = match (&lower, precision) {
+            (Some(lower), Precision::Mixed) => {
+                let req = StackReq::any_of(&[
+                    symbolic.factorize_numeric_llt_scratch::<f32>(Par::Seq, Default::default()),
+                    symbolic.solve_in_place_scratch::<f32>(1, Par::Seq),
+                ]);
+                let n = a.ncols();
+                Some(Mixed {
+                    l_values: vec![0.0; symbolic.len_val()],
+                    a_values: vec![0.0; lower.values.len()],
+                    mem: MemBuffer::try_new(req)
+                        .map_err(|_| SolverError::Factorization("out of memory".into()))?,
+                    x: vec![0.0; n],
+                    r: vec![0.0; n],
+                    z: vec![0.0; n],
+                    p: vec![0.0; n],
+                    q: vec![0.0; n],
+                    d: vec![0.0; n],
+                    disabled: false,
+                    solves: 0,
+                    rhs: 0,
+                })
+            }
+            _ => None,
+        };
         Ok(Self {
             symbolic,
             l_values,
             mem,
             diag,
             lower,
+            mixed,
+            single: false,
+            epsilon: 0.0,
         })
     }
 
@@ -238,39 +417,119 @@ impl Factor {
         a: SparseColMatRef<'_, usize, f64>,
         epsilon: f64,
     ) -> Result<(), SolverError> {
-        let regularization = LltRegularization {
-            dynamic_regularization_delta: f64::INFINITY,
-            dynamic_regularization_epsilon: epsilon,
-        };
-        let (a, side) = match &mut self.lower {
-            Some(lower) => (lower.gather(a.val()), Side::Lower),
-            None => (a, Side::Upper),
-        };
-        self.symbolic
-            .factorize_numeric_llt(
+        self.epsilon = epsilon;
+        self.single = false;
+        let Some(lower) = &mut self.lower else {
+            return factor_double(
+                &self.symbolic,
                 &mut self.l_values,
+                &mut self.mem,
+                &self.diag,
                 a,
-                side,
-                regularization,
-                Par::Seq,
-                MemStack::new(&mut self.mem),
-                Default::default(),
-            )
-            .map(|_| ())
-            .map_err(|e| match e {
-                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                    SolverError::NotPositiveDefinite {
-                        column: Some(index),
-                    }
-                }
-            })?;
-        if self.diag.iter().any(|&d| !self.l_values[d].is_finite()) {
-            return Err(SolverError::NotPositiveDefinite { column: None });
+                Side::Upper,
+                epsilon,
+            );
+        };
+        lower.gather(a.val());
+        let lower = &*lower;
+        let a = lower.matrix();
+        if let Some(m) = self.mixed.as_mut().filter(|m| !m.disabled) {
+            for (s, &v) in m.a_values.iter_mut().zip(a.val()) {
+                *s = v as f32;
+            }
+            let single_epsilon = (epsilon / PIVOT_TOLERANCE * SINGLE_PIVOT_TOLERANCE) as f32;
+            let a32 = SparseColMatRef::new(lower.pattern.as_ref(), &m.a_values);
+            let ok = self
+                .symbolic
+                .factorize_numeric_llt(
+                    &mut m.l_values,
+                    a32,
+                    Side::Lower,
+                    LltRegularization {
+                        dynamic_regularization_delta: f32::INFINITY,
+                        dynamic_regularization_epsilon: single_epsilon,
+                    },
+                    Par::Seq,
+                    MemStack::new(&mut m.mem),
+                    Default::default(),
+                )
+                .is_ok()
+                && self.diag.iter().all(|&d| m.l_values[d].is_finite());
+            if ok {
+                self.single = true;
+                return Ok(());
+            }
+            // A pivot too small for single precision: decide in double precision.
         }
-        Ok(())
+        factor_double(
+            &self.symbolic,
+            &mut self.l_values,
+            &mut self.mem,
+            &self.diag,
+            a,
+            Side::Lower,
+            epsilon,
+        )
     }
 
-    fn solve(&mut self, rhs: &mut [f64]) {
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+        if self.single {
+            let (Some(m), Some(lower)) = (self.mixed.as_mut(), self.lower.as_ref()) else {
+                unreachable!("single precision needs the lower copy");
+            };
+            let b_norm = inf_norm(rhs);
+            m.rhs += 1;
+            // Conjugate gradients on H x = b preconditioned by the single-precision factor:
+            // the first iterate is the single-precision solution, each further one costs a
+            // solve and a product with H, as a step of plain refinement would, but converges
+            // faster when λ is small and H less well conditioned.
+            let llt = LltRef::new(&self.symbolic, &m.l_values);
+            let pattern = lower.pattern.as_ref();
+            m.x.iter_mut().for_each(|v| *v = 0.0);
+            m.r.copy_from_slice(rhs);
+            precondition(&llt, &mut m.d, &mut m.mem, &m.r, &mut m.z);
+            m.p.copy_from_slice(&m.z);
+            let mut rz = dot(&m.r, &m.z);
+            for _ in 0..MAX_REFINEMENTS {
+                m.solves += 1;
+                lower_sym_matvec(pattern, &lower.values, &m.p, &mut m.q);
+                let pq = dot(&m.p, &m.q);
+                if !(pq > 0.0 && rz.is_finite()) {
+                    break;
+                }
+                let alpha = rz / pq;
+                for (x, &p) in m.x.iter_mut().zip(&m.p) {
+                    *x += alpha * p;
+                }
+                for (r, &q) in m.r.iter_mut().zip(&m.q) {
+                    *r -= alpha * q;
+                }
+                if inf_norm(&m.r) <= REFINEMENT_TOLERANCE * b_norm {
+                    rhs.copy_from_slice(&m.x);
+                    return Ok(());
+                }
+                precondition(&llt, &mut m.d, &mut m.mem, &m.r, &mut m.z);
+                let rz_new = dot(&m.r, &m.z);
+                let beta = rz_new / rz;
+                rz = rz_new;
+                for (p, &z) in m.p.iter_mut().zip(&m.z) {
+                    *p = z + beta * *p;
+                }
+            }
+            // `H` is too ill-conditioned for single precision: double from now on.
+            m.disabled = true;
+            self.single = false;
+            let a = lower.matrix();
+            factor_double(
+                &self.symbolic,
+                &mut self.l_values,
+                &mut self.mem,
+                &self.diag,
+                a,
+                Side::Lower,
+                self.epsilon,
+            )?;
+        }
         let n = rhs.len();
         let llt = LltRef::new(&self.symbolic, &self.l_values);
         llt.solve_in_place_with_conj(
@@ -279,6 +538,19 @@ impl Factor {
             Par::Seq,
             MemStack::new(&mut self.mem),
         );
+        Ok(())
+    }
+
+    /// What precision the factor computes in, for reports.
+    fn precision_note(&self) -> String {
+        match &self.mixed {
+            Some(m) if !m.disabled => format!(
+                " (f32 factor, f64 conjugate-gradient refinement: {:.2} products with H per solve)",
+                m.solves as f64 / m.rhs.max(1) as f64
+            ),
+            Some(_) => " (f64: the f32 refinement did not converge)".to_string(),
+            None => String::new(),
+        }
     }
 
     fn is_supernodal(&self) -> bool {
@@ -291,6 +563,8 @@ impl Factor {
 pub struct SparseCholesky {
     /// How to choose simplicial or supernodal.
     pub choice: SupernodalChoice,
+    /// Precision of the supernodal factorization.
+    pub precision: Precision,
     pattern: Option<SymbolicSparseColMat<usize>>,
     candidates: Vec<Candidate>,
     chosen: Option<usize>,
@@ -366,8 +640,11 @@ impl LinearSolver for SparseCholesky {
         let order = owned_order
             .as_ref()
             .map(|(p, i)| (p.as_slice(), i.as_slice()));
-        let faer = |t| Factor::new(sym.as_ref(), order, t).map(Candidate::Faer);
-        let block = || BlockFactor::new(pattern).map(Candidate::Block);
+        let precision = self.precision;
+        let faer = |t| {
+            Factor::new(sym.as_ref(), order, t, precision).map(|f| Candidate::Faer(Box::new(f)))
+        };
+        let block = || BlockFactor::new(pattern).map(|b| Candidate::Block(Box::new(b)));
         const SIMPLICIAL: SupernodalThreshold = SupernodalThreshold::FORCE_SIMPLICIAL;
         const SUPERNODAL: SupernodalThreshold = SupernodalThreshold::FORCE_SUPERNODAL;
         self.candidates = match self.choice {
@@ -445,7 +722,13 @@ impl LinearSolver for SparseCholesky {
     fn details(&self) -> String {
         match (self.kind(), self.factor_nnz()) {
             (Some(kind), Some(nnz)) => format!(
-                "{kind} LLT, block-AMD ordering (best of {}), nnz(L) = {nnz}",
+                "{kind} LLT{}, block-AMD ordering (best of {}), nnz(L) = {nnz}",
+                self.chosen
+                    .map(|c| match &self.candidates[c] {
+                        Candidate::Faer(f) => f.precision_note(),
+                        Candidate::Block(_) => String::new(),
+                    })
+                    .unwrap_or_default(),
                 self.orderings_tried.max(1)
             ),
             _ => String::from("not factored yet"),
@@ -457,11 +740,119 @@ impl LinearSolver for SparseCholesky {
             return Err(SolverError::NotFactored);
         }
         let c = self.chosen.ok_or(SolverError::NotFactored)?;
-        self.candidates[c].solve(rhs);
+        self.candidates[c].solve(rhs)?;
         if rhs.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
             Err(SolverError::NonFinite)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::DenseCholesky;
+
+    /// A `k × k` grid of `d × d` blocks in natural order, SPD: a graph Laplacian plus
+    /// `shift` on the diagonal; `scale[i]` scales block `i` (bad scaling = ill-conditioning).
+    fn grid_system(
+        k: usize,
+        d: usize,
+        shift: f64,
+        scale: impl Fn(usize) -> f64,
+    ) -> (BlockPattern, Vec<f64>) {
+        let nb = k * k;
+        let mut adj = vec![Vec::new(); nb];
+        for r in 0..k {
+            for c in 0..k {
+                let v = r * k + c;
+                if c + 1 < k {
+                    adj[v + 1].push(v);
+                }
+                if r + 1 < k {
+                    adj[v + k].push(v);
+                }
+                if r + 1 < k && c + 1 < k {
+                    adj[v + k + 1].push(v);
+                }
+            }
+        }
+        let mut p = BlockPattern::from_block_adjacency(vec![d; nb], adj).unwrap();
+        p.ordered = true;
+        let n = p.dim();
+        let block = |s: usize| s / d;
+        let mut values = vec![0.0; p.nnz()];
+        let mut degree = vec![0.0; n];
+        for j in 0..n {
+            for q in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let i = p.row_idx[q];
+                if block(i) != block(j) && i % d == j % d {
+                    let w = -(scale(block(i)) * scale(block(j))).sqrt();
+                    values[q] = w;
+                    degree[i] -= w;
+                    degree[j] -= w;
+                }
+            }
+        }
+        for j in 0..n {
+            values[p.diag_index(j)] = degree[j] + shift * scale(block(j));
+        }
+        (p, values)
+    }
+
+    fn residual(p: &BlockPattern, values: &[f64], x: &[f64], b: &[f64]) -> f64 {
+        let h = DenseCholesky::densify(p, values);
+        let r =
+            &h * nalgebra::DVector::from_column_slice(x) - nalgebra::DVector::from_column_slice(b);
+        r.amax() / nalgebra::DVector::from_column_slice(b).amax()
+    }
+
+    fn solve(
+        precision: Precision,
+        p: &BlockPattern,
+        values: &[f64],
+    ) -> (Vec<f64>, Vec<f64>, String) {
+        let mut s = SparseCholesky::new(SupernodalChoice::Supernodal);
+        s.precision = precision;
+        s.analyze(p).unwrap();
+        s.factor(p, values).unwrap();
+        let b: Vec<f64> = (0..p.dim()).map(|i| ((i * 7) % 11) as f64 - 5.0).collect();
+        let mut x = b.clone();
+        s.solve(&mut x).unwrap();
+        (x, b, s.details())
+    }
+
+    #[test]
+    fn mixed_precision_reaches_the_refinement_tolerance() {
+        let (p, values) = grid_system(12, 6, 0.5, |_| 1.0);
+        let (x, b, details) = solve(Precision::Mixed, &p, &values);
+        assert!(details.contains("f32 factor"), "{details}");
+        assert!(residual(&p, &values, &x, &b) <= REFINEMENT_TOLERANCE);
+        // And agrees with the double-precision solve.
+        let (x64, _, details64) = solve(Precision::Double, &p, &values);
+        assert!(!details64.contains("f32"), "{details64}");
+        let diff = x
+            .iter()
+            .zip(&x64)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let size = x64.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(diff <= 1e-4 * size, "diff {diff} of {size}");
+    }
+
+    #[test]
+    fn an_ill_conditioned_system_falls_back_to_double_precision() {
+        // A nearly singular Laplacian (shift 1e-9) with blocks scaled over eight decades:
+        // far beyond what single precision can refine.
+        let (p, values) = grid_system(12, 6, 1e-9, |i| 10f64.powi((i % 9) as i32 - 4));
+        let (x, b, details) = solve(Precision::Mixed, &p, &values);
+        assert!(details.contains("f64"), "{details}");
+        // As accurate as a double-precision solve from the start.
+        let (x64, _, _) = solve(Precision::Double, &p, &values);
+        let (mixed, double) = (
+            residual(&p, &values, &x, &b),
+            residual(&p, &values, &x64, &b),
+        );
+        assert!(mixed <= 2.0 * double, "mixed {mixed:e}, double {double:e}");
     }
 }

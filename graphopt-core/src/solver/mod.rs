@@ -14,8 +14,8 @@ mod pcg;
 mod schur;
 
 pub use cholesky::{
-    SparseCholesky, SupernodalChoice, BLOCK_FILL_PER_COLUMN, PIVOT_TOLERANCE,
-    SUPERNODAL_FILL_PER_COLUMN,
+    Precision, SparseCholesky, SupernodalChoice, BLOCK_FILL_PER_COLUMN, MAX_REFINEMENTS,
+    PIVOT_TOLERANCE, REFINEMENT_TOLERANCE, SINGLE_PIVOT_TOLERANCE, SUPERNODAL_FILL_PER_COLUMN,
 };
 pub use dense::DenseCholesky;
 pub use pcg::Pcg;
