@@ -29,6 +29,9 @@ use crate::structure::BlockPattern;
 /// Restarts of AMD (from its previous result) when the factorization is expensive.
 pub const AMD_RESTARTS: usize = 5;
 
+/// Restarts stop after this many in a row that found nothing cheaper.
+pub const RESTART_PATIENCE: usize = 2;
+
 /// Restarts are tried when the factorization's flops exceed this many per stored block of
 /// `H`: then one factorization costs far more than one AMD run (which is about linear in the
 /// block pattern). Sparse 2D pose graphs (Intel: 150, M3500: 700) stay below; 3D graphs with
@@ -146,8 +149,9 @@ pub struct BlockOrdering {
     pub tried: usize,
 }
 
-/// AMD on the block graph, restarted from its own result up to [`AMD_RESTARTS`] times when
-/// the factorization is expensive; the ordering with the fewest flops.
+/// AMD on the block graph, restarted from its own result up to [`AMD_RESTARTS`] times (until
+/// [`RESTART_PATIENCE`] restarts in a row find nothing cheaper) when the factorization is
+/// expensive; the ordering with the fewest flops.
 pub fn best(pattern: &BlockPattern) -> Result<BlockOrdering, SolverError> {
     let order = amd_order(pattern)?;
     let cost = factor_cost(pattern, &order)?;
@@ -161,6 +165,7 @@ pub fn best(pattern: &BlockPattern) -> Result<BlockOrdering, SolverError> {
         return Ok(best);
     }
     let mut current = best.order.clone();
+    let mut stale = 0;
     for _ in 0..AMD_RESTARTS {
         let (col_ptr, row_idx) = permuted_upper(pattern, &current);
         let nb = pattern.num_blocks();
@@ -172,6 +177,12 @@ pub fn best(pattern: &BlockPattern) -> Result<BlockOrdering, SolverError> {
         if cost.flops < best.cost.flops {
             best.order.clone_from(&current);
             best.cost = cost;
+            stale = 0;
+        } else {
+            stale += 1;
+            if stale == RESTART_PATIENCE {
+                break;
+            }
         }
     }
     Ok(best)
