@@ -196,3 +196,41 @@ fn cli_schur_on_a_landmark_file_matches_cholesky() {
     );
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+#[test]
+fn schur_with_mixed_block_sizes_equals_full_cholesky() {
+    // One landmark kept in the reduced system: kept blocks of 3 and 2 take the general path.
+    let mut g = landmark_world(15, 25, 6, true);
+    let first = g.vertex_ids_of::<VertexPointXY>()[0];
+    g.set_marginalized(first, false);
+    let full = solve_with(&mut g, Box::new(SparseCholesky::default()), 1e-3);
+    let schur = solve_with(&mut g, Box::new(Schur::default()), 1e-3);
+    let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (a, b) in full.iter().zip(&schur) {
+        assert!((a - b).abs() <= 1e-9 * scale, "{a} vs {b}");
+    }
+}
+
+#[test]
+fn schur_on_bundle_adjustment_equals_full_cholesky() {
+    // BAL cameras (9) and points (3): the fixed-size elimination.
+    use graphopt::types::sim::ba::{simulate, BaConfig};
+    let mut g = simulate(
+        &BaConfig {
+            num_cameras: 6,
+            num_points: 60,
+            ..Default::default()
+        },
+        3,
+    )
+    .problem
+    .graph;
+    let first = g.any_vertex(0).unwrap();
+    g.set_fixed(first, true);
+    let full = solve_with(&mut g, Box::new(SparseCholesky::default()), 1e-2);
+    let schur = solve_with(&mut g, Box::new(Schur::default()), 1e-2);
+    let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (a, b) in full.iter().zip(&schur) {
+        assert!((a - b).abs() <= 1e-8 * scale, "{a} vs {b}");
+    }
+}

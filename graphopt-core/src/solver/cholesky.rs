@@ -1,12 +1,15 @@
-//! Sparse Cholesky with faer: ordering and symbolic analysis once, numeric refactor per call.
+//! Sparse Cholesky: ordering and symbolic analysis once, numeric refactor per call.
 //!
-//! Measured choices (see `../shared/PERF-NOTES.md`):
+//! Measured choices (see `../shared/PERF-NOTES.md` and the README):
 //! - the fill-reducing ordering is AMD on the *block* graph, expanded to scalars: faster to
 //!   compute than scalar AMD and with the same or less fill; when the factorization is
 //!   expensive, AMD is restarted a few times and the cheapest ordering kept ([`ordering`]);
-//! - faer's automatic simplicial/supernodal choice is wrong on some pose graphs, so by default
-//!   both are analyzed and the first factorization times both, keeping the faster;
-//! - the factor's value buffer and the workspace are kept across factorizations;
+//! - the factorization is chosen by the fill of `L` (known exactly from the ordering): our
+//!   block factorization ([`super::block_cholesky`]) for sparse factors, faer's supernodal one
+//!   for dense fronts, faer's simplicial one otherwise ([`SupernodalChoice`]);
+//! - the supernodal factor is computed in single precision and the step refined in double
+//!   ([`Precision`]);
+//! - value buffers and workspaces are kept across factorizations;
 //! - factorization is sequential (a second thread never helped on two cores).
 
 use std::time::Instant;

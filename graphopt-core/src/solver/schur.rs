@@ -13,6 +13,8 @@
 //! the map from `H`'s slots are built once in `analyze`. `S` is solved by an inner solver
 //! (sparse Cholesky, PCG or dense). LM damping applied to `H` reaches both `S` and `V`.
 
+use nalgebra::SMatrix;
+
 use super::{LinearSolver, SolverKind};
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
@@ -60,6 +62,8 @@ pub struct Schur {
     point_values: Vec<f64>,
     n_kept: usize,
     factored: bool,
+    /// `(camera, point)` dimensions when all kept blocks share one and all points another.
+    uniform: Option<(usize, usize)>,
 }
 
 impl Schur {
@@ -83,6 +87,7 @@ impl Schur {
             point_values: Vec::new(),
             n_kept: 0,
             factored: false,
+            uniform: None,
         }
     }
 
@@ -164,6 +169,136 @@ fn invert_block(
         out[col * d..(col + 1) * d].copy_from_slice(&y);
     }
     true
+}
+
+impl Schur {
+    /// `S −= Σ_p W_p V_p⁻¹ W_pᵀ` when every kept block is `C`-dimensional and every point
+    /// `P`-dimensional (BAL cameras and points: 9 and 3): fixed-size products on the stack.
+    fn eliminate_uniform<const C: usize, const P: usize>(
+        &mut self,
+        pattern: &BlockPattern,
+        values: &[f64],
+    ) -> Result<(), SolverError> {
+        let mut vinv_off = 0;
+        let mut pair = 0;
+        let mut ws: Vec<SMatrix<f64, C, P>> = Vec::new();
+        let mut ts: Vec<SMatrix<f64, C, P>> = Vec::new();
+        for p in &self.points {
+            let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
+            // V from its upper triangle, then V⁻¹ by Cholesky.
+            let v = SMatrix::<f64, P, P>::from_fn(|r, c| {
+                let (r, c) = (r.min(c), r.max(c));
+                values[cols[c] + p.v_base + r]
+            });
+            let vinv = v
+                .cholesky()
+                .map(|ch| ch.inverse())
+                .filter(|m| m.iter().all(|x| x.is_finite()))
+                .ok_or(SolverError::NotPositiveDefinite {
+                    column: Some(p.start),
+                })?;
+            self.v_inv[vinv_off..vinv_off + P * P].copy_from_slice(vinv.as_slice());
+            vinv_off += P * P;
+            // W_a (C × P): column k of the point holds camera a's rows at offset wb.
+            ws.clear();
+            ts.clear();
+            for &(_, wb) in &p.cameras {
+                let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
+                ts.push(w * vinv);
+                ws.push(w);
+            }
+            // S_ab −= T_a W_bᵀ for a ≤ b (cameras in increasing block order).
+            for (x, &(a, _)) in p.cameras.iter().enumerate() {
+                let ta = &ts[x];
+                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
+                    let base = self.pair_base[pair];
+                    pair += 1;
+                    let update = ta * ws[y].transpose();
+                    let bstart = self.s.block_start[b];
+                    for cb in 0..C {
+                        let start = self.s.col_ptr[bstart + cb] + base;
+                        let rmax = if a == b { cb + 1 } else { C };
+                        for (ra, o) in self.s_values[start..start + rmax].iter_mut().enumerate() {
+                            *o -= update[(ra, cb)];
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `S −= Σ_p W_p V_p⁻¹ W_pᵀ` for blocks of any dimensions.
+    fn eliminate_mixed(
+        &mut self,
+        pattern: &BlockPattern,
+        values: &[f64],
+    ) -> Result<(), SolverError> {
+        let mut vinv_off = 0;
+        let mut pair = 0;
+        // Per point: W gathered row-major into `w` (Σ d_a rows × d), then T = W V⁻¹.
+        let mut w: Vec<f64> = Vec::new();
+        let mut t: Vec<f64> = Vec::new();
+        let mut cols = Vec::new();
+        let mut row_off = Vec::new();
+        for p in &self.points {
+            let d = p.dim;
+            cols.clear();
+            cols.extend((0..d).map(|c| pattern.col_ptr[p.start + c]));
+            let vinv = &mut self.v_inv[vinv_off..vinv_off + d * d];
+            if !invert_block(values, &cols, p.v_base, d, vinv) {
+                return Err(SolverError::NotPositiveDefinite {
+                    column: Some(p.start),
+                });
+            }
+            let vinv = &*vinv;
+            row_off.clear();
+            w.clear();
+            for &(a, wb) in &p.cameras {
+                row_off.push(w.len() / d);
+                for r in 0..pattern.block_dim[a] {
+                    for &c in &cols {
+                        w.push(values[c + wb + r]);
+                    }
+                }
+            }
+            let rows = w.len() / d;
+            t.clear();
+            t.resize(w.len(), 0.0);
+            for r in 0..rows {
+                let wr = &w[r * d..(r + 1) * d];
+                let tr = &mut t[r * d..(r + 1) * d];
+                for (c, out) in tr.iter_mut().enumerate() {
+                    let vc = &vinv[c * d..(c + 1) * d];
+                    *out = wr.iter().zip(vc).map(|(x, y)| x * y).sum();
+                }
+            }
+            // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order).
+            for (x, &(a, _)) in p.cameras.iter().enumerate() {
+                let da = pattern.block_dim[a];
+                let ta = &t[row_off[x] * d..(row_off[x] + da) * d];
+                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
+                    let base = self.pair_base[pair];
+                    pair += 1;
+                    let db = pattern.block_dim[b];
+                    let wbm = &w[row_off[y] * d..(row_off[y] + db) * d];
+                    let bstart = self.s.block_start[b];
+                    for cb in 0..db {
+                        let start = self.s.col_ptr[bstart + cb] + base;
+                        let rmax = if a == b { cb + 1 } else { da };
+                        let wrow = &wbm[cb * d..(cb + 1) * d];
+                        let out = &mut self.s_values[start..start + rmax];
+                        for (ra, o) in out.iter_mut().enumerate() {
+                            let trow = &ta[ra * d..(ra + 1) * d];
+                            *o -= trow.iter().zip(wrow).map(|(x, y)| x * y).sum::<f64>();
+                        }
+                    }
+                }
+            }
+            vinv_off += d * d;
+        }
+        Ok(())
+    }
 }
 
 impl LinearSolver for Schur {
@@ -252,6 +387,11 @@ impl LinearSolver for Schur {
         }
         self.s_values = vec![0.0; s.nnz()];
         self.v_inv = vec![0.0; self.points.iter().map(|p| p.dim * p.dim).sum()];
+        let dims = |r: std::ops::Range<usize>| {
+            let d = pattern.block_dim.get(r.start).copied();
+            d.filter(|&d| pattern.block_dim[r].iter().all(|&e| e == d))
+        };
+        self.uniform = dims(0..nk).zip(dims(nk..nb));
         self.inner.analyze(&s)?;
         self.s = s;
         self.factored = false;
@@ -267,68 +407,11 @@ impl LinearSolver for Schur {
         }
         self.point_values.clear();
         self.point_values.extend_from_slice(&values[prefix..]);
-        let mut vinv_off = 0;
-        let mut pair = 0;
-        // Per point: W gathered row-major into `w` (Σ d_a rows × d), then T = W V⁻¹.
-        let mut w: Vec<f64> = Vec::new();
-        let mut t: Vec<f64> = Vec::new();
-        let mut cols = Vec::new();
-        let mut row_off = Vec::new();
-        for p in &self.points {
-            let d = p.dim;
-            cols.clear();
-            cols.extend((0..d).map(|c| pattern.col_ptr[p.start + c]));
-            let vinv = &mut self.v_inv[vinv_off..vinv_off + d * d];
-            if !invert_block(values, &cols, p.v_base, d, vinv) {
-                return Err(SolverError::NotPositiveDefinite {
-                    column: Some(p.start),
-                });
-            }
-            let vinv = &*vinv;
-            row_off.clear();
-            w.clear();
-            for &(a, wb) in &p.cameras {
-                row_off.push(w.len() / d);
-                for r in 0..pattern.block_dim[a] {
-                    for &c in &cols {
-                        w.push(values[c + wb + r]);
-                    }
-                }
-            }
-            let rows = w.len() / d;
-            t.clear();
-            t.resize(w.len(), 0.0);
-            for r in 0..rows {
-                let wr = &w[r * d..(r + 1) * d];
-                let tr = &mut t[r * d..(r + 1) * d];
-                for (c, out) in tr.iter_mut().enumerate() {
-                    let vc = &vinv[c * d..(c + 1) * d];
-                    *out = wr.iter().zip(vc).map(|(x, y)| x * y).sum();
-                }
-            }
-            // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order).
-            for (x, &(a, _)) in p.cameras.iter().enumerate() {
-                let da = pattern.block_dim[a];
-                let ta = &t[row_off[x] * d..(row_off[x] + da) * d];
-                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
-                    let base = self.pair_base[pair];
-                    pair += 1;
-                    let db = pattern.block_dim[b];
-                    let wbm = &w[row_off[y] * d..(row_off[y] + db) * d];
-                    let bstart = self.s.block_start[b];
-                    for cb in 0..db {
-                        let start = self.s.col_ptr[bstart + cb] + base;
-                        let rmax = if a == b { cb + 1 } else { da };
-                        let wrow = &wbm[cb * d..(cb + 1) * d];
-                        let out = &mut self.s_values[start..start + rmax];
-                        for (ra, o) in out.iter_mut().enumerate() {
-                            let trow = &ta[ra * d..(ra + 1) * d];
-                            *o -= trow.iter().zip(wrow).map(|(x, y)| x * y).sum::<f64>();
-                        }
-                    }
-                }
-            }
-            vinv_off += d * d;
+        match self.uniform {
+            Some((9, 3)) => self.eliminate_uniform::<9, 3>(pattern, values)?,
+            Some((6, 3)) => self.eliminate_uniform::<6, 3>(pattern, values)?,
+            Some((3, 2)) => self.eliminate_uniform::<3, 2>(pattern, values)?,
+            _ => self.eliminate_mixed(pattern, values)?,
         }
         self.inner.factor(&self.s, &self.s_values)?;
         self.factored = true;
