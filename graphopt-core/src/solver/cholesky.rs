@@ -464,15 +464,7 @@ impl Factor {
             }
             // A pivot too small for single precision: decide in double precision.
         }
-        factor_double(
-            &self.symbolic,
-            &mut self.l_values,
-            &mut self.mem,
-            &self.diag,
-            a,
-            Side::Lower,
-            epsilon,
-        )
+        self.factor_lower_double(epsilon)
     }
 
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
@@ -522,16 +514,7 @@ impl Factor {
             // `H` is too ill-conditioned for single precision: double from now on.
             m.disabled = true;
             self.single = false;
-            let a = lower.matrix();
-            factor_double(
-                &self.symbolic,
-                &mut self.l_values,
-                &mut self.mem,
-                &self.diag,
-                a,
-                Side::Lower,
-                self.epsilon,
-            )?;
+            self.factor_lower_double(self.epsilon)?;
         }
         let n = rhs.len();
         let llt = LltRef::new(&self.symbolic, &self.l_values);
@@ -542,6 +525,20 @@ impl Factor {
             MemStack::new(&mut self.mem),
         );
         Ok(())
+    }
+
+    /// The double-precision factorization of the gathered lower triangle.
+    fn factor_lower_double(&mut self, epsilon: f64) -> Result<(), SolverError> {
+        let lower = self.lower.as_ref().ok_or(SolverError::NotFactored)?;
+        factor_double(
+            &self.symbolic,
+            &mut self.l_values,
+            &mut self.mem,
+            &self.diag,
+            lower.matrix(),
+            Side::Lower,
+            epsilon,
+        )
     }
 
     /// What precision the factor computes in, for reports.
@@ -766,21 +763,7 @@ mod tests {
         scale: impl Fn(usize) -> f64,
     ) -> (BlockPattern, Vec<f64>) {
         let nb = k * k;
-        let mut adj = vec![Vec::new(); nb];
-        for r in 0..k {
-            for c in 0..k {
-                let v = r * k + c;
-                if c + 1 < k {
-                    adj[v + 1].push(v);
-                }
-                if r + 1 < k {
-                    adj[v + k].push(v);
-                }
-                if r + 1 < k && c + 1 < k {
-                    adj[v + k + 1].push(v);
-                }
-            }
-        }
+        let adj = crate::solver::ordering::grid_adjacency(k, true);
         let mut p = BlockPattern::from_block_adjacency(vec![d; nb], adj).unwrap();
         p.ordered = true;
         let n = p.dim();

@@ -221,26 +221,35 @@ fn permuted_upper(pattern: &BlockPattern, order: &[usize]) -> (Vec<usize>, Vec<u
     (col_ptr, row_idx)
 }
 
+/// The block adjacency (rows below each column, as [`BlockPattern::from_block_adjacency`]
+/// takes it) of a `k × k` grid, 4-neighbor, with one diagonal per cell when `diagonal`.
+#[cfg(test)]
+pub(crate) fn grid_adjacency(k: usize, diagonal: bool) -> Vec<Vec<usize>> {
+    let mut adj = vec![Vec::new(); k * k];
+    for r in 0..k {
+        for c in 0..k {
+            let v = r * k + c;
+            if c + 1 < k {
+                adj[v + 1].push(v);
+            }
+            if r + 1 < k {
+                adj[v + k].push(v);
+            }
+            if diagonal && r + 1 < k && c + 1 < k {
+                adj[v + k + 1].push(v);
+            }
+        }
+    }
+    adj
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A `k × k` grid of blocks of dimension `d` (4-neighbor), with a few long-range links.
+    /// A `k × k` grid of blocks of dimension `d` (4-neighbor).
     fn grid(k: usize, d: usize) -> BlockPattern {
-        let nb = k * k;
-        let mut adj = vec![Vec::new(); nb];
-        for r in 0..k {
-            for c in 0..k {
-                let v = r * k + c;
-                if c + 1 < k {
-                    adj[v + 1].push(v);
-                }
-                if r + 1 < k {
-                    adj[v + k].push(v);
-                }
-            }
-        }
-        BlockPattern::from_block_adjacency(vec![d; nb], adj).unwrap()
+        BlockPattern::from_block_adjacency(vec![d; k * k], grid_adjacency(k, false)).unwrap()
     }
 
     fn is_permutation(order: &[usize], n: usize) -> bool {
