@@ -12,7 +12,6 @@
 //! It is used by [`SparseCholesky`](super::SparseCholesky) for patterns already in a
 //! fill-reducing order whose factor is sparse (see [`super::BLOCK_FILL_PER_COLUMN`]).
 
-use super::ordering;
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
 
@@ -47,10 +46,13 @@ pub(crate) struct BlockFactor {
 }
 
 impl BlockFactor {
-    /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order.
-    pub(crate) fn new(pattern: &BlockPattern) -> Result<Self, SolverError> {
+    /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order, given
+    /// the block pattern of its factor (`ordering::factor_pattern(pattern, None)`).
+    pub(crate) fn new(
+        pattern: &BlockPattern,
+        (col_ptr, rows): (Vec<usize>, Vec<usize>),
+    ) -> Result<Self, SolverError> {
         let nb = pattern.num_blocks();
-        let (col_ptr, rows) = ordering::factor_pattern(pattern, None)?;
         let dim = pattern.block_dim.clone();
         let start = pattern.block_start.clone();
         let mut row_in_panel = Vec::with_capacity(rows.len());
@@ -467,7 +469,7 @@ mod tests {
 
     fn check_against_dense(dims: &[usize], links: usize, seed: u64) {
         let (p, values) = random_system(dims, links, seed);
-        let mut f = BlockFactor::new(&p).unwrap();
+        let mut f = BlockFactor::new(&p, ordering::factor_pattern(&p, None).unwrap()).unwrap();
         f.factor(&values, 1e-12).unwrap();
         let rhs: Vec<f64> = (0..p.dim()).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut x = rhs.clone();
@@ -501,7 +503,7 @@ mod tests {
     #[test]
     fn refactoring_with_new_values_reuses_the_analysis() {
         let (p, mut values) = random_system(&[3; 50], 40, 3);
-        let mut f = BlockFactor::new(&p).unwrap();
+        let mut f = BlockFactor::new(&p, ordering::factor_pattern(&p, None).unwrap()).unwrap();
         f.factor(&values, 1e-12).unwrap();
         for v in &mut values {
             *v *= 2.0;
@@ -520,7 +522,7 @@ mod tests {
         let (p, mut values) = random_system(&[3; 20], 10, 5);
         // Make scalar column 31 (block 10) negative on the diagonal.
         values[p.diag_index(31)] = -1.0;
-        let mut f = BlockFactor::new(&p).unwrap();
+        let mut f = BlockFactor::new(&p, ordering::factor_pattern(&p, None).unwrap()).unwrap();
         match f.factor(&values, 1e-12) {
             Err(SolverError::NotPositiveDefinite { column: Some(c) }) => assert!(c <= 31),
             other => panic!("expected a non-positive pivot, got {other:?}"),

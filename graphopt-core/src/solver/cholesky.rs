@@ -628,10 +628,14 @@ impl LinearSolver for SparseCholesky {
         );
         // The structure of a graph already orders its blocks: then nothing is permuted at
         // each factorization. Other patterns (a reduced camera system) are ordered here.
+        // The block pattern of L in the structure's order serves the cost and the block factor.
+        let mut factor_pattern = None;
         let (owned_order, cost) = if pattern.ordered {
-            let identity: Vec<usize> = (0..pattern.num_blocks()).collect();
             self.orderings_tried = pattern.orderings_tried;
-            (None, ordering::factor_cost(pattern, &identity)?)
+            let l = ordering::factor_pattern(pattern, None)?;
+            let cost = ordering::cost_of(pattern, None, &l);
+            factor_pattern = Some(l);
+            (None, cost)
         } else {
             let best = ordering::best(pattern)?;
             self.orderings_tried = best.tried;
@@ -644,7 +648,12 @@ impl LinearSolver for SparseCholesky {
         let faer = |t| {
             Factor::new(sym.as_ref(), order, t, precision).map(|f| Candidate::Faer(Box::new(f)))
         };
-        let block = || BlockFactor::new(pattern).map(|b| Candidate::Block(Box::new(b)));
+        let mut block = || match factor_pattern.take() {
+            Some(l) => BlockFactor::new(pattern, l).map(|b| Candidate::Block(Box::new(b))),
+            None => Err(SolverError::Factorization(
+                "the block factorization needs a pattern in a fill-reducing order".into(),
+            )),
+        };
         const SIMPLICIAL: SupernodalThreshold = SupernodalThreshold::FORCE_SIMPLICIAL;
         const SUPERNODAL: SupernodalThreshold = SupernodalThreshold::FORCE_SUPERNODAL;
         self.candidates = match self.choice {

@@ -114,28 +114,38 @@ fn amd_of(sym: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, SolverE
 /// The exact cost of factoring `pattern` with its blocks in `order` (old block index at each
 /// new position), from the block elimination structure weighted by block dimensions.
 pub fn factor_cost(pattern: &BlockPattern, order: &[usize]) -> Result<FactorCost, SolverError> {
-    let nb = pattern.num_blocks();
-    let (col_ptr, row_idx) = factor_pattern(pattern, Some(order))?;
+    let l = factor_pattern(pattern, Some(order))?;
+    Ok(cost_of(pattern, Some(order), &l))
+}
+
+/// The cost of a factorization whose block pattern of `L` is `l` (from [`factor_pattern`]
+/// with the same `order`).
+pub(crate) fn cost_of(
+    pattern: &BlockPattern,
+    order: Option<&[usize]>,
+    (col_ptr, row_idx): &(Vec<usize>, Vec<usize>),
+) -> FactorCost {
+    let old = |j: usize| order.map_or(j, |o| o[j]);
     let mut cost = FactorCost {
         nnz: 0.0,
         flops: 0.0,
     };
-    for j in 0..nb {
-        let d = pattern.block_dim[order[j]] as f64;
+    for j in 0..pattern.num_blocks() {
+        let d = pattern.block_dim[old(j)];
         // Scalar rows of L below block column j's diagonal block.
         let below: f64 = row_idx[col_ptr[j]..col_ptr[j + 1]]
             .iter()
             .filter(|&&i| i != j)
-            .map(|&i| pattern.block_dim[order[i]] as f64)
+            .map(|&i| pattern.block_dim[old(i)] as f64)
             .sum();
         // Scalar column c of the block has d - c + below entries.
-        for c in 0..pattern.block_dim[order[j]] {
-            let count = d - c as f64 + below;
+        for c in 0..d {
+            let count = (d - c) as f64 + below;
             cost.nnz += count;
             cost.flops += count * count;
         }
     }
-    Ok(cost)
+    cost
 }
 
 /// The block ordering [`best`] chose, with its cost.
