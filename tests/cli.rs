@@ -180,6 +180,7 @@ fn usage_errors_exit_2() {
         vec!["plot", "x.g2o", "--stats", "s.json", "-o", "y.svg"],
         vec!["plot", "x.g2o", "--projection", "diagonal", "-o", "y.svg"],
         vec!["simulate", "4d"],
+        vec!["optimize", "--precision", "single"],
     ] {
         let out = graphopt(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
@@ -240,4 +241,38 @@ fn help_for_every_subcommand_has_an_example() {
     }
     let out = graphopt(&["simulate", "--help"]);
     assert!(out.status.success());
+}
+
+#[test]
+fn mixed_and_double_precision_reach_the_same_optimum_on_a_3d_world() {
+    let dir = temp_dir("precision");
+    let world = dir.join("sphere.g2o");
+    let out = graphopt(&["simulate", "3d", "--rings", "32", "-o", s(&world)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let mut chi2 = Vec::new();
+    for precision in ["mixed", "double"] {
+        let stats = dir.join(format!("{precision}.json"));
+        let out = graphopt(&[
+            "optimize",
+            s(&world),
+            "--precision",
+            precision,
+            "--stats",
+            s(&stats),
+            "-q",
+        ]);
+        assert!(out.status.success(), "{precision}: {}", stderr(&out));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let details = json["solver_details"].as_str().unwrap().to_string();
+        assert_eq!(details.contains("f32"), precision == "mixed", "{details}");
+        assert_eq!(json["stop_reason"], "converged", "{precision}");
+        chi2.push(json["final_chi2"].as_f64().unwrap());
+    }
+    assert!(
+        (chi2[0] - chi2[1]).abs() <= 1e-9 * chi2[1],
+        "mixed {} vs double {}",
+        chi2[0],
+        chi2[1]
+    );
 }

@@ -55,6 +55,8 @@ pub struct Options {
     pub algorithm: AlgorithmKind,
     /// Linear solver (ignored when one is given with [`Optimizer::with_solver`]).
     pub solver: SolverKind,
+    /// Precision of the sparse Cholesky's supernodal factorization.
+    pub precision: crate::solver::Precision,
     /// Iteration limit.
     pub max_iterations: usize,
     /// Stop when an accepted step decreases chi2 by less than this fraction.
@@ -76,6 +78,7 @@ impl Default for Options {
         Self {
             algorithm: AlgorithmKind::LevenbergMarquardt,
             solver: SolverKind::Cholesky,
+            precision: crate::solver::Precision::default(),
             max_iterations: 100,
             relative_tolerance: 1e-10,
             gradient_tolerance: 1e-12,
@@ -242,7 +245,7 @@ impl Optimizer {
         let solver = self
             .solver
             .take()
-            .unwrap_or_else(|| self.options.solver.build());
+            .unwrap_or_else(|| self.options.solver.build_with(self.options.precision));
         let solver_name = solver.name().to_string();
         let mut system = System::new(graph, solver)?;
         let mut chi2 = system.build(graph);

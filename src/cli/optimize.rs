@@ -31,6 +31,11 @@ pub struct Args {
     /// Cholesky). Default: schur for BAL problems, cholesky otherwise.
     #[arg(long)]
     solver: Option<SolverKind>,
+    /// Precision of the sparse Cholesky's supernodal factorization (3D graphs): `mixed` factors
+    /// in f32 and refines each step in f64 to a 1e-6 relative residual, falling back to f64 when
+    /// that does not converge; `double` factors in f64.
+    #[arg(long, default_value = "mixed")]
+    precision: graphopt_core::solver::Precision,
     /// Hold these vertex ids (file ids) fixed, comma-separated.
     #[arg(long, value_delimiter = ',')]
     fix: Vec<i64>,
@@ -187,6 +192,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
     let options = Options {
         algorithm: args.algorithm,
         solver: choose_solver(args, &mut g.graph),
+        precision: args.precision,
         max_iterations: args.max_iterations,
         relative_tolerance: args.rel_tol,
         ..Options::default()
@@ -392,6 +398,7 @@ fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
     let options = Options {
         algorithm: args.algorithm,
         solver: args.solver.unwrap_or(SolverKind::Schur),
+        precision: args.precision,
         max_iterations: args.max_iterations,
         relative_tolerance: args.rel_tol,
         // BAL has no gauge-fixing convention: the scene floats, as in Ceres and GTSAM; LM's

@@ -61,11 +61,34 @@ pub enum SolverKind {
 impl SolverKind {
     /// A new solver of this kind with default settings.
     pub fn build(self) -> Box<dyn LinearSolver> {
+        self.build_with(Precision::default())
+    }
+
+    /// A new solver of this kind whose sparse Cholesky computes its supernodal factor in
+    /// `precision` (the other solvers do not use it).
+    pub fn build_with(self, precision: Precision) -> Box<dyn LinearSolver> {
         match self {
-            SolverKind::Cholesky => Box::new(SparseCholesky::default()),
+            SolverKind::Cholesky => {
+                let mut s = SparseCholesky::default();
+                s.precision = precision;
+                Box::new(s)
+            }
             SolverKind::Dense => Box::new(DenseCholesky::default()),
             SolverKind::Pcg => Box::new(Pcg::default()),
             SolverKind::Schur => Box::new(Schur::new(SchurInner::Cholesky)),
+        }
+    }
+}
+
+impl std::str::FromStr for Precision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "mixed" => Ok(Self::Mixed),
+            "double" => Ok(Self::Double),
+            other => Err(format!(
+                "unknown precision '{other}': expected mixed or double"
+            )),
         }
     }
 }
