@@ -40,6 +40,9 @@ struct Point {
     cameras: Vec<(usize, usize)>,
     /// Offset of `V` (upper) within each point column.
     v_base: usize,
+    /// Offset of the point's `T = W V⁻¹` in `Schur::t_values` (row-major: one row per camera
+    /// row, `dim` columns).
+    t_base: usize,
 }
 
 /// Schur complement solver. Needs marginalized vertices (see `Graph::set_marginalized`);
@@ -58,8 +61,9 @@ pub struct Schur {
     s_values: Vec<f64>,
     /// V⁻¹ of every point, column-major, concatenated (dim² each).
     v_inv: Vec<f64>,
-    /// Copy of the point columns of `H` (values after the kept prefix).
-    point_values: Vec<f64>,
+    /// `T = W V⁻¹` of every point, which is all the solve needs besides `V⁻¹`:
+    /// `r_c −= T r_p`, then `x_p = V⁻¹ r_p − Tᵀ x_c`.
+    t_values: Vec<f64>,
     n_kept: usize,
     factored: bool,
     /// `(camera, point)` dimensions when all kept blocks share one and all points another.
@@ -84,7 +88,7 @@ impl Schur {
             hcc_to_s: Vec::new(),
             s_values: Vec::new(),
             v_inv: Vec::new(),
-            point_values: Vec::new(),
+            t_values: Vec::new(),
             n_kept: 0,
             factored: false,
             uniform: None,
@@ -202,9 +206,16 @@ impl Schur {
             // W_a (C × P): column k of the point holds camera a's rows at offset wb.
             ws.clear();
             ts.clear();
-            for &(_, wb) in &p.cameras {
+            for (x, &(_, wb)) in p.cameras.iter().enumerate() {
                 let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
-                ts.push(w * vinv);
+                let t = w * vinv;
+                let out = &mut self.t_values[p.t_base + x * C * P..][..C * P];
+                for r in 0..C {
+                    for k in 0..P {
+                        out[r * P + k] = t[(r, k)];
+                    }
+                }
+                ts.push(t);
                 ws.push(w);
             }
             // S_ab −= T_a W_bᵀ for a ≤ b (cameras in increasing block order).
@@ -273,6 +284,7 @@ impl Schur {
                     *out = wr.iter().zip(vc).map(|(x, y)| x * y).sum();
                 }
             }
+            self.t_values[p.t_base..p.t_base + t.len()].copy_from_slice(&t);
             // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order).
             for (x, &(a, _)) in p.cameras.iter().enumerate() {
                 let da = pattern.block_dim[a];
@@ -330,6 +342,7 @@ impl LinearSolver for Schur {
             })
             .collect();
         self.points.clear();
+        let mut t_len = 0;
         for j in nk..nb {
             let rows =
                 &pattern.block_row_idx[pattern.block_col_ptr[j]..pattern.block_col_ptr[j + 1]];
@@ -354,7 +367,9 @@ impl LinearSolver for Schur {
                 dim: pattern.block_dim[j],
                 cameras,
                 v_base: base,
+                t_base: t_len,
             });
+            t_len += base * pattern.block_dim[j];
         }
         let s = BlockPattern::from_block_adjacency(pattern.block_dim[..nk].to_vec(), adj)
             .map_err(|e| SolverError::Factorization(e.to_string()))?;
@@ -387,6 +402,7 @@ impl LinearSolver for Schur {
         }
         self.s_values = vec![0.0; s.nnz()];
         self.v_inv = vec![0.0; self.points.iter().map(|p| p.dim * p.dim).sum()];
+        self.t_values = vec![0.0; t_len];
         let dims = |r: std::ops::Range<usize>| {
             let d = pattern.block_dim.get(r.start).copied();
             d.filter(|&d| pattern.block_dim[r].iter().all(|&e| e == d))
@@ -400,13 +416,10 @@ impl LinearSolver for Schur {
 
     fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
         self.factored = false;
-        let prefix = pattern.col_ptr[self.n_kept];
         self.s_values.iter_mut().for_each(|v| *v = 0.0);
         for (k, &pos) in self.hcc_to_s.iter().enumerate() {
             self.s_values[pos] = values[k];
         }
-        self.point_values.clear();
-        self.point_values.extend_from_slice(&values[prefix..]);
         match self.uniform {
             Some((9, 3)) => self.eliminate_uniform::<9, 3>(pattern, values)?,
             Some((6, 3)) => self.eliminate_uniform::<6, 3>(pattern, values)?,
@@ -423,52 +436,47 @@ impl LinearSolver for Schur {
             return Err(SolverError::NotFactored);
         }
         let h = &self.h;
-        let prefix = h.col_ptr[self.n_kept];
-        let val = |k: usize| self.point_values[k - prefix];
-        // r_c −= W V⁻¹ r_p
-        let mut vinv_off = 0;
-        let mut z = vec![0.0; 8];
+        // One scratch of the largest point dimension (2 or 3 in practice).
+        let mut buf = vec![0.0; self.points.iter().map(|p| p.dim).max().unwrap_or(0)];
+        // r_c −= T r_p
         for p in &self.points {
             let d = p.dim;
-            z.resize(d, 0.0);
-            let vinv = &self.v_inv[vinv_off..vinv_off + d * d];
-            for i in 0..d {
-                z[i] = (0..d).map(|k| vinv[k * d + i] * rhs[p.start + k]).sum();
-            }
-            for &(a, wb) in &p.cameras {
+            let acc = &mut buf[..d];
+            acc.copy_from_slice(&rhs[p.start..p.start + d]);
+            let mut row = p.t_base;
+            for &(a, _) in &p.cameras {
                 let (sa, da) = (h.block_start[a], h.block_dim[a]);
                 for r in 0..da {
-                    let mut acc = 0.0;
-                    for k in 0..d {
-                        acc += val(h.col_ptr[p.start + k] + wb + r) * z[k];
-                    }
-                    rhs[sa + r] -= acc;
+                    let t = &self.t_values[row..row + d];
+                    rhs[sa + r] -= t.iter().zip(acc.iter()).map(|(x, y)| x * y).sum::<f64>();
+                    row += d;
                 }
             }
-            vinv_off += d * d;
         }
         let (xc, xp) = rhs.split_at_mut(self.n_kept);
         self.inner.solve(xc)?;
-        // x_p = V⁻¹ (r_p − Wᵀ x_c)
+        // x_p = V⁻¹ r_p − Tᵀ x_c
         let mut vinv_off = 0;
         for p in &self.points {
             let d = p.dim;
-            z.resize(d, 0.0);
             let off = p.start - self.n_kept;
-            for k in 0..d {
-                let mut acc = xp[off + k];
-                for &(a, wb) in &p.cameras {
-                    let (sa, da) = (h.block_start[a], h.block_dim[a]);
-                    for r in 0..da {
-                        acc -= val(h.col_ptr[p.start + k] + wb + r) * xc[r + sa];
-                    }
-                }
-                z[k] = acc;
-            }
             let vinv = &self.v_inv[vinv_off..vinv_off + d * d];
+            let z = &mut buf[..d];
             for i in 0..d {
-                xp[off + i] = (0..d).map(|k| vinv[k * d + i] * z[k]).sum();
+                z[i] = (0..d).map(|k| vinv[k * d + i] * xp[off + k]).sum();
             }
+            let mut row = p.t_base;
+            for &(a, _) in &p.cameras {
+                let (sa, da) = (h.block_start[a], h.block_dim[a]);
+                for r in 0..da {
+                    let xr = xc[sa + r];
+                    for (zk, &t) in z.iter_mut().zip(&self.t_values[row..row + d]) {
+                        *zk -= t * xr;
+                    }
+                    row += d;
+                }
+            }
+            xp[off..off + d].copy_from_slice(z);
             vinv_off += d * d;
         }
         if rhs.iter().all(|v| v.is_finite()) {
