@@ -5,7 +5,7 @@
 //!   compute than scalar AMD and with the same or less fill; when the factorization is
 //!   expensive, AMD is restarted a few times and the cheapest ordering kept ([`ordering`]);
 //! - the factorization is chosen by the fill of `L` (known exactly from the ordering): our
-//!   block factorization ([`super::block_cholesky`]) for sparse factors, faer's supernodal one
+//!   block factorization (`solver/block_cholesky.rs`) for sparse factors, faer's supernodal one
 //!   for dense fronts, faer's simplicial one otherwise ([`SupernodalChoice`]);
 //! - the supernodal factor is computed in single precision and the step refined in double
 //!   ([`Precision`]);
@@ -34,17 +34,21 @@ use crate::structure::BlockPattern;
 /// beyond a condition number of about 1e14 a double-precision step is meaningless.
 pub const PIVOT_TOLERANCE: f64 = 1e-14;
 
-/// Average number of entries per column of `L` above which the supernodal factorization is
-/// used ([`SupernodalChoice::ByFill`]). From the measurements in `../shared/PERF-NOTES.md`:
-/// Intel (9 per column) is faster simplicial; M3500 (18), parking-garage (42), sphere2500 (107)
-/// and the BA reduced systems are faster supernodal.
+/// Average number of entries per column of `L` above which faer's supernodal factorization is
+/// used rather than its simplicial one ([`SupernodalChoice::ByFill`]), for patterns the block
+/// factorization does not take (not in a fill-reducing block order, such as a reduced camera
+/// system, or above [`BLOCK_FILL_PER_COLUMN`]). Between the two faer codes, measured in
+/// `../shared/PERF-NOTES.md`: Intel (9 per column) is faster simplicial; M3500 (18),
+/// parking-garage (42), sphere2500 (92) and the BA reduced systems are faster supernodal.
 pub const SUPERNODAL_FILL_PER_COLUMN: f64 = 14.0;
 
 /// Average number of entries per column of `L` up to which a pattern already in a
 /// fill-reducing block order is factored by the block factorization of
-/// [`block_cholesky`](super::block_cholesky) (dense blocks, precomputed updates), faster than
-/// faer's scalar simplicial and supernodal codes on sparse factors (measured on the shared
-/// datasets, see `benches/phases.rs`).
+/// `solver/block_cholesky.rs` (dense blocks, precomputed updates), faster than
+/// faer's scalar simplicial and supernodal codes on sparse factors. Measured (`benches/phases.rs`):
+/// Intel (9 per column) 0.25 ms against 0.54 simplicial; M3500 (18) 1.7 against 3.7 ms
+/// supernodal; parking-garage (42) 4.4 against 6.1 ms; sphere2500 (92) 40 against 33 ms, where
+/// supernodal wins.
 pub const BLOCK_FILL_PER_COLUMN: f64 = 60.0;
 
 /// How to choose between the block, simplicial and supernodal factorizations.
