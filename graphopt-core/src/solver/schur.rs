@@ -224,13 +224,20 @@ impl Schur {
                 for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
                     let base = self.pair_base[pair];
                     pair += 1;
-                    let update = ta * ws[y].transpose();
+                    let wb = &ws[y];
                     let bstart = self.s.block_start[b];
+                    // Column cb of S_ab −= T_a W_b[cb, :]ᵀ: an axpy per point dimension over
+                    // the contiguous rows of T_a's columns.
                     for cb in 0..C {
                         let start = self.s.col_ptr[bstart + cb] + base;
                         let rmax = if a == b { cb + 1 } else { C };
-                        for (ra, o) in self.s_values[start..start + rmax].iter_mut().enumerate() {
-                            *o -= update[(ra, cb)];
+                        let out = &mut self.s_values[start..start + rmax];
+                        for k in 0..P {
+                            let w = wb[(cb, k)];
+                            let column = &ta.as_slice()[k * C..k * C + rmax];
+                            for (o, &t) in out.iter_mut().zip(column) {
+                                *o -= t * w;
+                            }
                         }
                     }
                 }
