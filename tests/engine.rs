@@ -4,43 +4,15 @@
 use graphopt::core::solver::SupernodalChoice;
 use graphopt::core::{
     AlgorithmKind, DenseCholesky, Edge, Graph, OptimizeError, Optimizer, Options, Pcg, SolverError,
-    SolverKind, SparseCholesky, System, Vertex, VertexId,
+    SolverKind, SparseCholesky, System, VertexId,
 };
 use graphopt::types::sim::world2d::{rms_position_error, World2d, World2dConfig};
 use graphopt::types::{G2oGraph, VertexPointXY};
 use nalgebra::{SMatrix, SVector};
 
-#[derive(Clone, Debug)]
-struct Scalar(f64);
-impl Vertex for Scalar {
-    const DIM: usize = 1;
-    fn oplus(&mut self, d: &[f64]) {
-        self.0 += d[0];
-    }
-}
-
-/// `e = x_j − x_i − z`.
-#[derive(Clone, Debug)]
-struct Difference {
-    ids: (VertexId<Scalar>, VertexId<Scalar>),
-    z: f64,
-    info: SMatrix<f64, 1, 1>,
-}
-impl Edge<1, 2> for Difference {
-    type Vertices = (Scalar, Scalar);
-    fn vertices(&self) -> (VertexId<Scalar>, VertexId<Scalar>) {
-        self.ids
-    }
-    fn information(&self) -> &SMatrix<f64, 1, 1> {
-        &self.info
-    }
-    fn error(&self, (a, b): (&Scalar, &Scalar)) -> SVector<f64, 1> {
-        SVector::<f64, 1>::new(b.0 - a.0 - self.z)
-    }
-    fn linearize(&self, x: (&Scalar, &Scalar)) -> (SVector<f64, 1>, SMatrix<f64, 1, 2>) {
-        (self.error(x), SMatrix::<f64, 1, 2>::new(-1.0, 1.0))
-    }
-}
+#[path = "support/scalar.rs"]
+mod scalar;
+use scalar::{Difference, Scalar};
 
 fn lecture_graph() -> (Graph, VertexId<Scalar>, VertexId<Scalar>) {
     let mut g = Graph::new();

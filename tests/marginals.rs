@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use graphopt::core::marginals::{covariances, MarginalsError};
 use graphopt::core::robust::Cauchy;
+use graphopt::core::VertexId;
 use graphopt::core::{AnyVertexId, Edge, Graph, Optimizer, Options, SparseCholesky, System};
-use graphopt::core::{Vertex, VertexId};
 use graphopt::types::sim::world2d::{World2d, World2dConfig};
 use graphopt::types::{EdgeSE2, EdgeSE2PointXY, VertexPointXY};
 use nalgebra::{DMatrix, Matrix2, SMatrix, SVector, Vector2};
@@ -133,14 +133,9 @@ fn marginalized_vertices_and_robust_kernels_are_covered() {
     assert!(robust.trace() > plain.trace());
 }
 
-#[derive(Clone, Debug)]
-struct Scalar(f64);
-impl Vertex for Scalar {
-    const DIM: usize = 1;
-    fn oplus(&mut self, d: &[f64]) {
-        self.0 += d[0];
-    }
-}
+#[path = "support/scalar.rs"]
+mod scalar;
+use scalar::Scalar;
 
 /// `e = x_j − x_i`, information `info`.
 #[derive(Clone, Debug)]

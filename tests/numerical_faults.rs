@@ -8,8 +8,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use graphopt::core::{
-    AlgorithmKind, Edge, Graph, OptimizeError, Optimizer, Options, StopReason, Summary, Vertex,
-    VertexId,
+    AlgorithmKind, Edge, Graph, OptimizeError, Optimizer, Options, StopReason, Summary, VertexId,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -23,14 +22,9 @@ fn counted<const E: usize>(e: SVector<f64, E>) -> SVector<f64, E> {
     e
 }
 
-#[derive(Clone, Debug)]
-struct Scalar(f64);
-impl Vertex for Scalar {
-    const DIM: usize = 1;
-    fn oplus(&mut self, d: &[f64]) {
-        self.0 += d[0];
-    }
-}
+#[path = "support/scalar.rs"]
+mod scalar;
+use scalar::Scalar;
 
 fn one() -> SMatrix<f64, 1, 1> {
     SMatrix::<f64, 1, 1>::identity()

@@ -8,42 +8,14 @@ use std::sync::Arc;
 use graphopt::core::robust::{
     parse_kernel, Cauchy, Dcs, Huber, KernelKind, RobustKernel, DEFAULT_WIDTH,
 };
-use graphopt::core::{Edge, Graph, Optimizer, Options, SparseCholesky, System, Vertex, VertexId};
+use graphopt::core::{Graph, Optimizer, Options, SparseCholesky, System, VertexId};
 use graphopt::types::sim::world2d::{rms_position_error, World2d, World2dConfig};
 use graphopt::types::EdgeSE2;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
-#[derive(Clone, Debug)]
-struct Scalar(f64);
-impl Vertex for Scalar {
-    const DIM: usize = 1;
-    fn oplus(&mut self, d: &[f64]) {
-        self.0 += d[0];
-    }
-}
-
-/// `e = x_j − x_i − z`.
-#[derive(Clone, Debug)]
-struct Difference {
-    ids: (VertexId<Scalar>, VertexId<Scalar>),
-    z: f64,
-    info: SMatrix<f64, 1, 1>,
-}
-impl Edge<1, 2> for Difference {
-    type Vertices = (Scalar, Scalar);
-    fn vertices(&self) -> (VertexId<Scalar>, VertexId<Scalar>) {
-        self.ids
-    }
-    fn information(&self) -> &SMatrix<f64, 1, 1> {
-        &self.info
-    }
-    fn error(&self, (a, b): (&Scalar, &Scalar)) -> SVector<f64, 1> {
-        SVector::<f64, 1>::new(b.0 - a.0 - self.z)
-    }
-    fn linearize(&self, x: (&Scalar, &Scalar)) -> (SVector<f64, 1>, SMatrix<f64, 1, 2>) {
-        (self.error(x), SMatrix::<f64, 1, 2>::new(-1.0, 1.0))
-    }
-}
+#[path = "support/scalar.rs"]
+mod scalar;
+use scalar::{Difference, Scalar};
 
 /// A user-defined kernel: `ρ(s) = s/4`, a constant weight ¼ (scales the whole problem).
 struct Quarter;
