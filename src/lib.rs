@@ -17,6 +17,10 @@
 //! assert!(summary.final_chi2 < summary.initial_chi2);
 //! ```
 
+// The derives name the core as `::graphopt::core` in code that depends on the facade only;
+// this makes the same path work inside the facade itself.
+extern crate self as graphopt;
+
 pub use graphopt_core as core;
 pub use graphopt_types as types;
 

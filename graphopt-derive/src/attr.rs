@@ -25,6 +25,10 @@ pub const ERROR: &str = "error";
 pub const JACOBIAN: &str = "jacobian";
 /// `jacobians = path`: the analytic Jacobian blocks (with `jacobian = "analytic"`).
 pub const JACOBIANS: &str = "jacobians";
+/// `crate = path` (or `crate = "path"`): where the core crate is, as seen from the user's
+/// crate (`graphopt::core`, `::graphopt_core`, a renamed dependency); found from the user's
+/// `Cargo.toml` when absent.
+pub const CRATE: &str = "crate";
 /// Field attribute `#[edge(ids)]`: the tuple of vertex handles.
 pub const IDS: &str = "ids";
 /// Field attribute `#[edge(measurement)]`.
@@ -33,9 +37,9 @@ pub const MEASUREMENT: &str = "measurement";
 pub const INFORMATION: &str = "information";
 
 /// Keys accepted in `#[vertex(...)]`.
-pub const VERTEX_KEYS: &[&str] = &[DIM, OPLUS];
+pub const VERTEX_KEYS: &[&str] = &[DIM, OPLUS, CRATE];
 /// Keys accepted in `#[edge(...)]` on the struct.
-pub const EDGE_KEYS: &[&str] = &[VERTICES, DIM, ERROR, JACOBIAN, JACOBIANS];
+pub const EDGE_KEYS: &[&str] = &[VERTICES, DIM, ERROR, JACOBIAN, JACOBIANS, CRATE];
 /// Keys accepted in `#[edge(...)]` on a field.
 pub const FIELD_KEYS: &[&str] = &[IDS, MEASUREMENT, INFORMATION];
 
@@ -57,6 +61,8 @@ pub struct VertexAttrs {
     pub dim: Option<LitInt>,
     /// `oplus = path`.
     pub oplus: Option<Path>,
+    /// `crate = path`.
+    pub krate: Option<Path>,
 }
 
 /// The raw contents of `#[edge(...)]` on the struct.
@@ -72,6 +78,8 @@ pub struct EdgeAttrs {
     pub jacobian: Option<(JacobianMode, Span)>,
     /// `jacobians = path`.
     pub jacobians: Option<Path>,
+    /// `crate = path`.
+    pub krate: Option<Path>,
 }
 
 /// The role a field attribute gives a field.
@@ -147,6 +155,25 @@ fn skip_unknown(
     Ok(())
 }
 
+/// The value of `crate = ...`: a path, or a string holding one (serde's spelling).
+fn crate_path(meta: &ParseNestedMeta) -> syn::Result<Path> {
+    let value = meta.value()?;
+    if value.peek(LitStr) {
+        let s: LitStr = value.parse()?;
+        s.parse::<Path>().map_err(|_| {
+            syn::Error::new(
+                s.span(),
+                format!(
+                    "expected a path to the core crate, e.g. `graphopt::core`, found \"{}\"",
+                    s.value()
+                ),
+            )
+        })
+    } else {
+        Path::parse_mod_style(value)
+    }
+}
+
 fn set_once<T>(cx: &Ctxt, slot: &mut Option<T>, value: T, meta: &ParseNestedMeta, key: &str) {
     if slot.is_some() {
         cx.error(meta.path.span(), format!("duplicate attribute key `{key}`"));
@@ -166,6 +193,9 @@ pub fn vertex_attrs(cx: &Ctxt, attrs: &[Attribute]) -> VertexAttrs {
             } else if meta.path.is_ident(OPLUS) {
                 let v: Path = meta.value()?.parse()?;
                 set_once(cx, &mut out.oplus, v, &meta, OPLUS);
+            } else if meta.path.is_ident(CRATE) {
+                let v = crate_path(&meta)?;
+                set_once(cx, &mut out.krate, v, &meta, CRATE);
             } else {
                 skip_unknown(cx, &meta, VERTEX, VERTEX_KEYS)?;
             }
@@ -198,6 +228,9 @@ pub fn edge_attrs(cx: &Ctxt, attrs: &[Attribute]) -> EdgeAttrs {
             } else if meta.path.is_ident(JACOBIANS) {
                 let v: Path = meta.value()?.parse()?;
                 set_once(cx, &mut out.jacobians, v, &meta, JACOBIANS);
+            } else if meta.path.is_ident(CRATE) {
+                let v = crate_path(&meta)?;
+                set_once(cx, &mut out.krate, v, &meta, CRATE);
             } else if meta.path.is_ident(JACOBIAN) {
                 let s: LitStr = meta.value()?.parse()?;
                 let mode = match s.value().as_str() {

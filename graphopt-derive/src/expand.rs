@@ -1,14 +1,15 @@
 //! Code generation. Everything emitted lives in `const _: () = { … };`, names the core by
-//! absolute paths and is `#[automatically_derived]`; trait-bound obligations are spanned on
+//! the path [`krate::core_path`] resolves (absolute unless the user wrote otherwise) and is `#[automatically_derived]`; trait-bound obligations are spanned on
 //! the user's tokens so a failure points at the offending type or function.
 
-use proc_macro2::{Literal, TokenStream, TokenTree};
+use proc_macro2::{Literal, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote, quote_spanned, ToTokens};
 use syn::spanned::Spanned;
 use syn::{DeriveInput, Ident, Index, Type};
 
 use crate::ast::{EdgeInput, VertexInput};
 use crate::attr::JacobianMode;
+use crate::krate;
 use crate::valid::{self, Ctxt};
 
 /// `#[derive(Vertex)]`.
@@ -16,9 +17,12 @@ pub fn derive_vertex(input: &DeriveInput) -> Result<TokenStream, syn::Error> {
     let cx = Ctxt::default();
     let ast = VertexInput::from_ast(&cx, input);
     let checked = ast.as_ref().and_then(|a| valid::vertex(&cx, a));
+    let krate = ast
+        .as_ref()
+        .map(|a| krate::core_path(&cx, a.attrs.krate.as_ref(), "Vertex"));
     cx.check()?;
-    match (&ast, checked) {
-        (Some(ast), Some(v)) => Ok(vertex(ast, &v)),
+    match (&ast, checked, krate) {
+        (Some(ast), Some(v), Some(krate)) => Ok(vertex(ast, &v, &krate)),
         _ => Err(internal()),
     }
 }
@@ -28,9 +32,12 @@ pub fn derive_edge(input: &DeriveInput) -> Result<TokenStream, syn::Error> {
     let cx = Ctxt::default();
     let ast = EdgeInput::from_ast(&cx, input);
     let checked = ast.as_ref().and_then(|a| valid::edge(&cx, a));
+    let krate = ast
+        .as_ref()
+        .map(|a| krate::core_path(&cx, a.attrs.krate.as_ref(), "Edge"));
     cx.check()?;
-    match (&ast, checked) {
-        (Some(ast), Some(e)) => Ok(edge(ast, &e)),
+    match (&ast, checked, krate) {
+        (Some(ast), Some(e), Some(krate)) => Ok(edge(ast, &e, &krate)),
         _ => Err(internal()),
     }
 }
@@ -43,6 +50,25 @@ fn internal() -> syn::Error {
     )
 }
 
+/// `tokens` with every span set to `span`: the core path inside `quote_spanned!` output, so
+/// that an unmet bound is reported once, on the user's token, as with a literal path.
+fn respan(tokens: &TokenStream, span: Span) -> TokenStream {
+    tokens
+        .clone()
+        .into_iter()
+        .map(|mut t| {
+            if let TokenTree::Group(g) = &t {
+                let mut inner = proc_macro2::Group::new(g.delimiter(), respan(&g.stream(), span));
+                inner.set_span(span);
+                t = TokenTree::Group(inner);
+            } else {
+                t.set_span(span);
+            }
+            t
+        })
+        .collect()
+}
+
 fn mentions(tokens: TokenStream, ident: &Ident) -> bool {
     tokens.into_iter().any(|t| match t {
         TokenTree::Ident(i) => i == *ident,
@@ -51,7 +77,7 @@ fn mentions(tokens: TokenStream, ident: &Ident) -> bool {
     })
 }
 
-fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
+fn vertex(ast: &VertexInput, v: &valid::Vertex, krate: &TokenStream) -> TokenStream {
     let ident = ast.ident();
     let dim = Literal::usize_unsuffixed(v.dim);
     let oplus = v.oplus;
@@ -59,7 +85,7 @@ fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
         return quote! {
             const _: () = {
                 #[automatically_derived]
-                impl ::graphopt_core::Vertex for #ident {
+                impl #krate::Vertex for #ident {
                     const DIM: usize = #dim;
                     #[inline]
                     fn oplus(&mut self, delta: &[f64]) {
@@ -72,7 +98,8 @@ fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
     let lifted = ast.fields.iter().map(|f| {
         let m = &f.member;
         let value = if mentions(f.ty.to_token_stream(), t) {
-            quote_spanned!(f.ty.span()=> ::graphopt_core::Lift::lift::<__S>(&self.#m))
+            let k = respan(krate, f.ty.span());
+            quote_spanned!(f.ty.span()=> #k::Lift::lift::<__S>(&self.#m))
         } else {
             quote_spanned!(f.ty.span()=> ::core::clone::Clone::clone(&self.#m))
         };
@@ -81,7 +108,7 @@ fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
     quote! {
         const _: () = {
             #[automatically_derived]
-            impl ::graphopt_core::Vertex for #ident<f64> {
+            impl #krate::Vertex for #ident<f64> {
                 const DIM: usize = #dim;
                 #[inline]
                 fn oplus(&mut self, delta: &[f64]) {
@@ -89,22 +116,22 @@ fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
                 }
             }
             #[automatically_derived]
-            impl ::graphopt_core::Lift for #ident<f64> {
-                type Lifted<__S: ::graphopt_core::Real> = #ident<__S>;
+            impl #krate::Lift for #ident<f64> {
+                type Lifted<__S: #krate::Real> = #ident<__S>;
                 #[inline]
-                fn lift<__S: ::graphopt_core::Real>(&self) -> #ident<__S> {
+                fn lift<__S: #krate::Real>(&self) -> #ident<__S> {
                     #ident { #(#lifted,)* }
                 }
             }
             #[automatically_derived]
-            impl ::graphopt_core::AutoDiffVertex for #ident<f64> {
+            impl #krate::AutoDiffVertex for #ident<f64> {
                 #[inline(always)]
                 fn as_lifted(&self) -> &#ident<f64> {
                     self
                 }
                 #[inline]
-                fn oplus_lifted<__S: ::graphopt_core::Real>(
-                    x: &mut <Self as ::graphopt_core::Lift>::Lifted<__S>,
+                fn oplus_lifted<__S: #krate::Real>(
+                    x: &mut <Self as #krate::Lift>::Lifted<__S>,
                     delta: &[__S],
                 ) {
                     #oplus(x, delta)
@@ -114,7 +141,7 @@ fn vertex(ast: &VertexInput, v: &valid::Vertex) -> TokenStream {
     }
 }
 
-fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
+fn edge(ast: &EdgeInput, e: &valid::Edge, krate: &TokenStream) -> TokenStream {
     let ident = &ast.input.ident;
     let vt: &[Type] = e.vertices;
     let n = vt.len();
@@ -125,8 +152,9 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
     let jk: Vec<Ident> = (0..n).map(|k| format_ident!("__j{}", k)).collect();
     let ed = Literal::usize_unsuffixed(e.dim);
     let dims = vt.iter().zip(&dk).map(|(ty, d)| {
+        let k = respan(krate, ty.span());
         quote_spanned! {ty.span()=>
-            const #d: usize = <#ty as ::graphopt_core::Vertex>::DIM;
+            const #d: usize = <#ty as #k::Vertex>::DIM;
         }
     });
     let offsets = (0..n).map(|k| {
@@ -135,7 +163,7 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
         quote!(const #o: usize = 0 #(+ #prev)*;)
     });
     let vs = quote!((#(#vt,)*));
-    let na = quote!(::graphopt_core::nalgebra);
+    let na = quote!(#krate::nalgebra);
     let error = e.error;
     let (ids, info, meas) = (e.ids, e.information, e.measurement);
     let (ids_m, info_m, meas_m, meas_ty) = (&ids.member, &info.member, &meas.member, meas.ty);
@@ -145,9 +173,12 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
         .iter()
         .zip(&idx)
         .map(|(ty, i)| match e.mode {
-            JacobianMode::AutoDiff => quote_spanned! {ty.span()=>
-                <#ty as ::graphopt_core::AutoDiffVertex>::as_lifted(x.#i)
-            },
+            JacobianMode::AutoDiff => {
+                let k = respan(krate, ty.span());
+                quote_spanned! {ty.span()=>
+                    <#ty as #k::AutoDiffVertex>::as_lifted(x.#i)
+                }
+            }
             _ => quote!(x.#i),
         })
         .collect();
@@ -159,25 +190,27 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
         JacobianMode::AutoDiff => {
             let lifts = vt.iter().zip(&idx).enumerate().map(|(k, (ty, i))| {
                 let (v, d, o) = (&vk[k], &dk[k], &ok[k]);
+                let kr = respan(krate, ty.span());
                 quote_spanned! {ty.span()=>
-                    let #v = ::graphopt_core::autodiff::lift_perturbed::<
+                    let #v = #kr::autodiff::lift_perturbed::<
                         #ty, __GRAPHOPT_D, #d
                     >(x.#i, #o);
                 }
             });
+            let kr = respan(krate, error.span());
             let call = quote_spanned! {error.span()=>
-                let __e: #na::SVector<::graphopt_core::Jet<__GRAPHOPT_D>, #ed> =
+                let __e: #na::SVector<#kr::Jet<__GRAPHOPT_D>, #ed> =
                     #error(self, #(&#vk),*);
             };
             quote! {
                 #[inline]
                 fn linearize(
                     &self,
-                    x: <#vs as ::graphopt_core::VertexSet>::Refs<'_>,
+                    x: <#vs as #krate::VertexSet>::Refs<'_>,
                 ) -> (#na::SVector<f64, #ed>, #na::SMatrix<f64, #ed, __GRAPHOPT_D>) {
                     #(#lifts)*
                     #call
-                    ::graphopt_core::autodiff::split_jets(&__e)
+                    #krate::autodiff::split_jets(&__e)
                 }
             }
         }
@@ -192,9 +225,9 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
                 #[inline]
                 fn linearize(
                     &self,
-                    x: <#vs as ::graphopt_core::VertexSet>::Refs<'_>,
+                    x: <#vs as #krate::VertexSet>::Refs<'_>,
                 ) -> (#na::SVector<f64, #ed>, #na::SMatrix<f64, #ed, __GRAPHOPT_D>) {
-                    let __e = <Self as ::graphopt_core::Edge<#ed, __GRAPHOPT_D>>::error(self, x);
+                    let __e = <Self as #krate::Edge<#ed, __GRAPHOPT_D>>::error(self, x);
                     #call
                     let mut __jac = #na::SMatrix::<f64, #ed, __GRAPHOPT_D>::zeros();
                     #(__jac.fixed_view_mut::<#ed, #dk>(0, #ok).copy_from(&#jk);)*
@@ -210,10 +243,10 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
             const __GRAPHOPT_D: usize = 0 #(+ #dk)*;
 
             #[automatically_derived]
-            impl ::graphopt_core::Edge<#ed, __GRAPHOPT_D> for #ident {
+            impl #krate::Edge<#ed, __GRAPHOPT_D> for #ident {
                 type Vertices = #vs;
                 #[inline]
-                fn vertices(&self) -> <#vs as ::graphopt_core::VertexSet>::Ids {
+                fn vertices(&self) -> <#vs as #krate::VertexSet>::Ids {
                     #ids_body
                 }
                 #[inline]
@@ -223,7 +256,7 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
                 #[inline]
                 fn error(
                     &self,
-                    x: <#vs as ::graphopt_core::VertexSet>::Refs<'_>,
+                    x: <#vs as #krate::VertexSet>::Refs<'_>,
                 ) -> #na::SVector<f64, #ed> {
                     #error_call
                     __e
@@ -232,7 +265,7 @@ fn edge(ast: &EdgeInput, e: &valid::Edge) -> TokenStream {
             }
 
             #[automatically_derived]
-            impl ::graphopt_core::Measured for #ident {
+            impl #krate::Measured for #ident {
                 type Measurement = #meas_ty;
                 #[inline]
                 fn measurement(&self) -> &#meas_ty {

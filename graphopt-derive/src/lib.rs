@@ -67,6 +67,7 @@
 //! | --- | --- |
 //! | `dim = N` | tangent dimension, `N ≥ 1` (becomes `Vertex::DIM`) |
 //! | `oplus = path` | the update `x ← x ⊞ δ`, a function `fn<T: Real>(&mut V<T>, &[T])` |
+//! | `crate = path` | optional: where the core crate is (see *Finding the core* below) |
 //!
 //! On a struct generic over one scalar type parameter (`struct V<T = f64>`, fields of types
 //! mentioning `T` such as `T`, `[T; 3]`, `SVector<T, 3>`; other fields are cloned), it
@@ -87,6 +88,7 @@
 //! | `jacobian = "autodiff"` | default: forward-mode dual numbers `Jet<D>`, `D = Σ dim(Vᵢ)` |
 //! | `jacobian = "numeric"` | central differences through each vertex's `oplus` |
 //! | `jacobian = "analytic"` | with `jacobians = path`: `fn(&self, &A, &B, ...) -> (SMatrix<f64, E, dim(A)>, SMatrix<f64, E, dim(B)>, ...)`, one block per vertex, always a tuple |
+//! | `crate = path` | optional: where the core crate is (see *Finding the core* below) |
 //!
 //! and on exactly one field each:
 //!
@@ -96,6 +98,15 @@
 //! | `#[edge(measurement)]` | the measurement (exposed through `graphopt_core::Measured`) |
 //! | `#[edge(information)]` | the information matrix, `SMatrix<f64, E, E>` |
 //!
+//! # Finding the core
+//!
+//! The generated code names the core crate by a path found from the user's `Cargo.toml`: a
+//! crate that depends on the facade `graphopt` only gets `::graphopt::core`, one that depends
+//! on `graphopt-core` gets `::graphopt_core` (renamed dependencies are followed). Where that
+//! cannot work (a re-export of graphopt under another crate, a build without cargo), name it:
+//! `#[vertex(..., crate = my_reexport::core)]`, or `crate = "my_reexport::core"` as serde's
+//! `#[serde(crate = "...")]` is spelled.
+//!
 //! Mistakes are reported all at once, each on the offending token: an unknown key (with a
 //! suggestion), `dim = 0`, a missing or duplicate field role, an information matrix of the
 //! wrong size, no or more than six vertices, a type that is not a vertex, an enum.
@@ -103,6 +114,7 @@
 mod ast;
 mod attr;
 mod expand;
+mod krate;
 mod valid;
 
 use proc_macro::TokenStream;
