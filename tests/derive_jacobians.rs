@@ -1,19 +1,19 @@
-//! For the shipped edges of `graphopt-types` (`EdgeSE2`, `EdgeSE2PointXY`, `EdgeSE2Prior`,
-//! `EdgePointXYZ`): the autodiff Jacobian of the same error declared with `#[derive(Edge)]`
-//! agrees with the shipped analytic Jacobian to 1e-10 (relative), and both agree with central
-//! differences to 1e-6, on random states. The SE3 and bundle-adjustment edges are checked the
-//! same way in `tests/derive_jacobians_3d.rs`.
+//! The shipped 2D edges of `graphopt-types` (`EdgeSE2`, `EdgeSE2PointXY`, `EdgeSE2Prior`,
+//! `EdgePointXYZ`): the analytic Jacobian (`Edge::linearize`) agrees with the autodiff of the
+//! very same error function (`linearize_autodiff`, jets through `residual::<T>`) to 1e-10
+//! (relative), and both agree with central differences to 1e-6, on random states. The same
+//! error used by user edges declared with `#[derive(Edge)]` on the shipped vertices, in all
+//! three Jacobian modes, gives the same linearization. The SE3 and bundle-adjustment edges are
+//! checked the same way in `tests/derive_jacobians_3d.rs`.
 
-#[path = "support/ad_slam2d.rs"]
-mod ad_slam2d;
-
-use ad_slam2d::*;
-use graphopt::core::nalgebra::{Matrix2, Matrix3, SMatrix, Vector2};
-use graphopt::core::{numeric_jacobian, Edge, Graph};
+use graphopt::core::nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
+use graphopt::core::{numeric_jacobian, Graph, Real, VertexId};
+use graphopt::types::se2::SE2 as GenericSE2;
 use graphopt::types::{
     EdgePointXYZ, EdgeSE2, EdgeSE2PointXY, EdgeSE2Prior, VertexPointXY, VertexPointXYZ, VertexSE2,
     SE2,
 };
+use graphopt::Edge;
 
 /// xorshift64*: deterministic states with no extra dependency.
 struct Rng(u64);
@@ -58,15 +58,8 @@ fn check<const R: usize, const C: usize>(
     );
 }
 
-fn ad_pose((x, y, th): (f64, f64, f64)) -> AdPose {
-    AdPose {
-        t: Vector2::new(x, y),
-        theta: th,
-    }
-}
-
 fn info3(rng: &mut Rng) -> Matrix3<f64> {
-    Matrix3::from_diagonal(&graphopt::core::nalgebra::Vector3::new(
+    Matrix3::from_diagonal(&Vector3::new(
         rng.uniform(1.0, 100.0),
         rng.uniform(1.0, 100.0),
         rng.uniform(1.0, 100.0),
@@ -74,6 +67,74 @@ fn info3(rng: &mut Rng) -> Matrix3<f64> {
 }
 
 const SAMPLES: usize = 500;
+
+/// A user's autodiff edge on the shipped `VertexSE2`, reusing the shipped error.
+#[derive(Clone, Debug, Edge)]
+#[edge(vertices(VertexSE2, VertexSE2), dim = 3, error = Self::residual)]
+struct UserSE2 {
+    #[edge(ids)]
+    ids: (VertexId<VertexSE2>, VertexId<VertexSE2>),
+    #[edge(measurement)]
+    z: EdgeSE2,
+    #[edge(information)]
+    info: Matrix3<f64>,
+}
+
+impl UserSE2 {
+    fn residual<T: Real>(&self, a: &GenericSE2<T>, b: &GenericSE2<T>) -> SVector<T, 3> {
+        self.z.residual(a, b)
+    }
+}
+
+/// The same edge with `jacobian = "numeric"`.
+#[derive(Clone, Debug, Edge)]
+#[edge(vertices(VertexSE2, VertexSE2), dim = 3, error = Self::residual, jacobian = "numeric")]
+struct NumSE2 {
+    #[edge(ids)]
+    ids: (VertexId<VertexSE2>, VertexId<VertexSE2>),
+    #[edge(measurement)]
+    z: EdgeSE2,
+    #[edge(information)]
+    info: Matrix3<f64>,
+}
+
+impl NumSE2 {
+    fn residual(&self, a: &VertexSE2, b: &VertexSE2) -> SVector<f64, 3> {
+        self.z.residual(&a.0, &b.0)
+    }
+}
+
+/// `EdgeSE2PointXY` with `jacobian = "analytic"` on the shipped vertices, its blocks taken
+/// from the shipped analytic Jacobian.
+#[derive(Clone, Debug, Edge)]
+#[edge(
+    vertices(VertexSE2, VertexPointXY),
+    dim = 2,
+    error = Self::residual,
+    jacobian = "analytic",
+    jacobians = Self::jacobians
+)]
+struct AnSE2PointXY {
+    #[edge(ids)]
+    ids: (VertexId<VertexSE2>, VertexId<VertexPointXY>),
+    #[edge(measurement)]
+    z: EdgeSE2PointXY,
+    #[edge(information)]
+    info: Matrix2<f64>,
+}
+
+impl AnSE2PointXY {
+    fn residual(&self, a: &VertexSE2, p: &VertexPointXY) -> SVector<f64, 2> {
+        self.z.residual(&a.0, &p.0)
+    }
+    fn jacobians(&self, a: &VertexSE2, p: &VertexPointXY) -> (SMatrix<f64, 2, 3>, Matrix2<f64>) {
+        let (_, j) = self.z.linearize((a, p));
+        (
+            j.fixed_columns::<3>(0).into_owned(),
+            j.fixed_columns::<2>(3).into_owned(),
+        )
+    }
+}
 
 #[test]
 fn edge_se2_autodiff_matches_analytic_and_numeric() {
@@ -88,32 +149,29 @@ fn edge_se2_autodiff_matches_analytic_and_numeric() {
         );
         let (ai, aj) = (g.add_vertex(vi), g.add_vertex(vj));
         let shipped = EdgeSE2::new(ai, aj, SE2::new(pz.0, pz.1, pz.2), info);
-        let (wi, wj) = (ad_pose(pi), ad_pose(pj));
-        let (bi, bj) = (g.add_vertex(wi), g.add_vertex(wj));
-        let z = ad_pose((pz.0, pz.1, SE2::new(pz.0, pz.1, pz.2).theta));
-        let derived = AdEdgeSE2 {
-            ids: (bi, bj),
-            z,
+        let user = UserSE2 {
+            ids: (ai, aj),
+            z: shipped.clone(),
             info,
         };
-        let numeric_mode = NumEdgeSE2 {
-            ids: (bi, bj),
-            z,
+        let numeric_mode = NumSE2 {
+            ids: (ai, aj),
+            z: shipped.clone(),
             info,
         };
-
         let (e_an, j_an) = shipped.linearize((&vi, &vj));
-        let (e_ad, j_ad) = derived.linearize((&wi, &wj));
+        let (e_ad, j_ad) = shipped.linearize_autodiff((&vi, &vj));
         // The error's angle sits at the ±π cut for a few states; compare off the cut only.
         if e_an[2].abs() > 3.1 {
             continue;
         }
         assert!((e_an - e_ad).abs().max() < 1e-12, "{e_an} vs {e_ad}");
-        assert!((derived.error((&wi, &wj)) - e_ad).abs().max() < 1e-12);
-        assert_eq!(derived.information(), &info);
+        assert_eq!(user.information(), &info);
         check(&j_an, &j_ad, &numeric_jacobian(&shipped, (&vi, &vj)));
-        check(&j_an, &j_ad, &numeric_jacobian(&derived, (&wi, &wj)));
-        let (e_num, j_num) = numeric_mode.linearize((&wi, &wj));
+        let (e_user, j_user) = user.linearize((&vi, &vj));
+        assert!((e_user - e_ad).abs().max() < 1e-12);
+        assert!(rel_diff(&j_user, &j_ad) < 1e-14, "{j_user}{j_ad}");
+        let (e_num, j_num) = numeric_mode.linearize((&vi, &vj));
         assert!((e_num - e_ad).abs().max() < 1e-12);
         check(&j_an, &j_ad, &j_num);
     }
@@ -131,31 +189,18 @@ fn edge_se2_point_xy_autodiff_matches_analytic_and_numeric() {
         let (vi, vp) = (VertexSE2::new(pi.0, pi.1, pi.2), VertexPointXY::new(px, py));
         let (ai, ap) = (g.add_vertex(vi), g.add_vertex(vp));
         let shipped = EdgeSE2PointXY::new(ai, ap, z, info);
-        let (wi, wp) = (
-            ad_pose(pi),
-            AdPoint {
-                p: Vector2::new(px, py),
-            },
-        );
-        let (bi, bp) = (g.add_vertex(wi), g.add_vertex(wp));
-        let derived = AdEdgeSE2PointXY {
-            ids: (bi, bp),
-            z,
+        let analytic_mode = AnSE2PointXY {
+            ids: (ai, ap),
+            z: shipped.clone(),
             info,
         };
-        let analytic_mode = AnEdgeSE2PointXY {
-            ids: (bi, bp),
-            z,
-            info,
-        };
-
         let (e_an, j_an) = shipped.linearize((&vi, &vp));
-        let (e_ad, j_ad) = derived.linearize((&wi, &wp));
+        let (e_ad, j_ad) = shipped.linearize_autodiff((&vi, &vp));
         assert!((e_an - e_ad).abs().max() < 1e-12);
         check(&j_an, &j_ad, &numeric_jacobian(&shipped, (&vi, &vp)));
-        let (e_m, j_m) = analytic_mode.linearize((&wi, &wp));
+        let (e_m, j_m) = analytic_mode.linearize((&vi, &vp));
         assert!((e_m - e_ad).abs().max() < 1e-12);
-        check(&j_m, &j_ad, &numeric_jacobian(&analytic_mode, (&wi, &wp)));
+        check(&j_m, &j_ad, &numeric_jacobian(&analytic_mode, (&vi, &vp)));
     }
 }
 
@@ -169,13 +214,8 @@ fn edge_se2_prior_autodiff_matches_analytic_and_numeric() {
         let v = VertexSE2::new(p.0, p.1, p.2);
         let a = g.add_vertex(v);
         let shipped = EdgeSE2Prior::new(a, SE2::new(pz.0, pz.1, pz.2), info);
-        let w = ad_pose(p);
-        let b = g.add_vertex(w);
-        let z = ad_pose((pz.0, pz.1, SE2::new(pz.0, pz.1, pz.2).theta));
-        let derived = AdEdgeSE2Prior { ids: (b,), z, info };
-
         let (e_an, j_an) = shipped.linearize((&v,));
-        let (e_ad, j_ad) = derived.linearize((&w,));
+        let (e_ad, j_ad) = shipped.linearize_autodiff((&v,));
         if e_an[2].abs() > 3.1 {
             continue;
         }
@@ -189,7 +229,7 @@ fn edge_point_xyz_autodiff_matches_analytic_and_numeric() {
     let mut rng = Rng(0xBF58_476D_1CE4_E5B9);
     for _ in 0..SAMPLES {
         let mut v3 = || {
-            graphopt::core::nalgebra::Vector3::new(
+            Vector3::new(
                 rng.uniform(-9.0, 9.0),
                 rng.uniform(-9.0, 9.0),
                 rng.uniform(-9.0, 9.0),
@@ -201,35 +241,53 @@ fn edge_point_xyz_autodiff_matches_analytic_and_numeric() {
         let (vi, vj) = (VertexPointXYZ(pi), VertexPointXYZ(pj));
         let (ai, aj) = (g.add_vertex(vi), g.add_vertex(vj));
         let shipped = EdgePointXYZ::new(ai, aj, z, info);
-        let (wi, wj) = (AdPoint3 { p: pi }, AdPoint3 { p: pj });
-        let (bi, bj) = (g.add_vertex(wi), g.add_vertex(wj));
-        let derived = AdEdgePointXYZ {
-            ids: (bi, bj),
-            z,
-            info,
-        };
         let (e_an, j_an) = shipped.linearize((&vi, &vj));
-        let (e_ad, j_ad) = derived.linearize((&wi, &wj));
+        let (e_ad, j_ad) = shipped.linearize_autodiff((&vi, &vj));
         assert!((e_an - e_ad).abs().max() < 1e-12);
         check(&j_an, &j_ad, &numeric_jacobian(&shipped, (&vi, &vj)));
     }
 }
 
-/// The check above can fail: a wrong autodiff Jacobian (here, a measurement perturbed as if
-/// it were a variable) is caught.
+/// The seeded lifts of the 2D vertices (set lane by lane) equal the generic default
+/// (`lift`, then `oplus_lifted` on seeded jets).
+#[test]
+fn seeded_lifts_match_the_generic_default() {
+    use graphopt::core::autodiff::lift_seeded_default;
+    use graphopt::core::AutoDiffVertex;
+    let mut rng = Rng(0x1234_5678_9ABC_DEF1);
+    for _ in 0..100 {
+        let p = rng.pose();
+        let v = VertexSE2::new(p.0, p.1, p.2);
+        let (a, b) = (
+            v.lift_seeded::<7, 3>(2),
+            lift_seeded_default::<_, 7, 3>(&v, 2),
+        );
+        for (x, y) in a.to_vector().iter().zip(b.to_vector().iter()) {
+            assert_eq!(x.re, y.re);
+            assert_eq!(x.eps, y.eps);
+        }
+        let q = VertexPointXY::new(p.0, p.1);
+        let (a, b) = (
+            q.lift_seeded::<4, 2>(1),
+            lift_seeded_default::<_, 4, 2>(&q, 1),
+        );
+        for (x, y) in a.iter().zip(b.iter()) {
+            assert_eq!((x.re, x.eps), (y.re, y.eps));
+        }
+    }
+}
+
+/// The check above can fail: a wrong autodiff Jacobian (one entry off by 1e-7) is caught.
 #[test]
 fn mismatch_is_detected() {
     let mut g = Graph::new();
-    let (wi, wj) = (ad_pose((0.0, 0.0, 0.3)), ad_pose((1.0, 2.0, -0.4)));
+    let (wi, wj) = (
+        VertexSE2::new(0.0, 0.0, 0.3),
+        VertexSE2::new(1.0, 2.0, -0.4),
+    );
     let (bi, bj) = (g.add_vertex(wi), g.add_vertex(wj));
-    let info = Matrix3::identity();
-    let z = ad_pose((0.5, 0.5, 0.1));
-    let (_, j) = AdEdgeSE2 {
-        ids: (bi, bj),
-        z,
-        info,
-    }
-    .linearize((&wi, &wj));
+    let e = EdgeSE2::new(bi, bj, SE2::new(0.5, 0.5, 0.1), Matrix3::identity());
+    let (_, j) = e.linearize_autodiff((&wi, &wj));
     let mut wrong = j;
     wrong[(0, 2)] += 1e-7;
     assert!(rel_diff(&j, &wrong) > 1e-10);

@@ -1,11 +1,12 @@
 //! For the shipped 3D and bundle-adjustment edges of `graphopt-types` (`EdgeSE3`,
 //! `EdgeSE3Prior`, `EdgeSE3PointXYZ`, `EdgeSE3Expmap`, `EdgeProjectXYZ2UV`,
-//! `EdgeProjectXYZ2UVU`, `EdgeBalProjection`): the autodiff Jacobian of the same error declared
-//! with `#[derive(Edge)]` (`tests/support/ad_slam3d.rs`, `tests/support/ad_sba.rs`) agrees with
-//! the shipped analytic Jacobian to 1e-10 (relative to `max(1, max |J|)`), and both agree with
-//! central differences (of the shipped edge and of the mirror) to 1e-6, on 500 random states
-//! per edge. The mirrors are built from the shipped vertices' estimates and perturb through the
-//! same charts, so the Jacobians are compared entry by entry.
+//! `EdgeProjectXYZ2UVU`, `EdgeBalProjection`): the analytic Jacobian (`Edge::linearize`) agrees
+//! with the autodiff of the very same error function (`linearize_autodiff`: jets through the
+//! edge's `residual::<T>`, the vertices lifted by their seeded `⊞`) to 1e-10 (relative to
+//! `max(1, max |J|)`), and both agree with central differences to 1e-6, on 500 random states
+//! per edge. A user edge derived with `#[derive(Edge)]` on the shipped `VertexSE3` gives the
+//! same linearization, and the seeded lifts of every shipped 3D vertex equal the generic
+//! default (`lift`, then `oplus_lifted` on jets).
 //!
 //! Half of the states are fully random; the other half are near-consistent (the measurement
 //! equals the prediction up to `exp(ξ)`, `|ξᵢ| ≤ s`, or a BAL rotation vector of norm `s`), with
@@ -24,26 +25,22 @@
 //! Projection states put the point in front of the camera (`z ∈ [1, 10]` for the pinhole,
 //! `Pz ∈ [−10, −2]` for BAL's camera looking down −z).
 
-#[path = "support/ad_sba.rs"]
-mod ad_sba;
-#[path = "support/ad_slam3d.rs"]
-mod ad_slam3d;
-
 use std::cell::Cell;
 
-use ad_sba::*;
-use ad_slam3d::*;
+use graphopt::core::autodiff::lift_seeded_default;
 use graphopt::core::nalgebra::{
     Matrix2, Matrix3, Matrix6, Quaternion, SMatrix, SVector, UnitQuaternion, Vector2, Vector3,
     Vector6,
 };
-use graphopt::core::{numeric_jacobian, Edge, Graph};
+use graphopt::core::{numeric_jacobian, AutoDiffVertex, Graph, Jet, Real, VertexId};
 use graphopt::types::se3::so3_log as so3_log_f64;
+use graphopt::types::se3::{quat_coords, SE3 as GenericSE3};
 use graphopt::types::{
     CameraParameters, EdgeBalProjection, EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU, EdgeSE3,
     EdgeSE3Expmap, EdgeSE3PointXYZ, EdgeSE3Prior, VertexBalCamera, VertexPointXYZ, VertexSE3,
     VertexSE3Expmap, SE3,
 };
+use graphopt::Edge;
 
 const SAMPLES: usize = 500;
 /// Analytic vs autodiff, relative.
@@ -212,16 +209,19 @@ fn edge_se3_autodiff_matches_analytic_and_numeric() {
         let mut g = Graph::new();
         let (vi, vj) = (VertexSE3(xi), VertexSE3(xj));
         let shipped = EdgeSE3::new(g.add_vertex(vi), g.add_vertex(vj), z, info);
-        let (wi, wj) = (AdVertexSE3::from(&vi), AdVertexSE3::from(&vj));
-        let derived = AdEdgeSE3::new((g.add_vertex(wi), g.add_vertex(wj)), z, info);
-        assert_eq!(derived.information(), &info);
+        let user = UserSE3 {
+            ids: shipped.ids,
+            z: shipped.clone(),
+            info,
+        };
+        let ad = shipped.linearize_autodiff((&vi, &vj));
+        let by_derive = user.linearize((&vi, &vj));
+        assert_eq!(by_derive.0, ad.0);
+        assert!(rel_diff(&by_derive.1, &ad.1) < 1e-14);
         worst.check(
             &shipped.linearize((&vi, &vj)),
-            &derived.linearize((&wi, &wj)),
-            &[
-                numeric_jacobian(&shipped, (&vi, &vj)),
-                numeric_jacobian(&derived, (&wi, &wj)),
-            ],
+            &ad,
+            &[numeric_jacobian(&shipped, (&vi, &vj))],
         );
     }
 }
@@ -244,15 +244,10 @@ fn edge_se3_prior_autodiff_matches_analytic_and_numeric() {
         let mut g = Graph::new();
         let v = VertexSE3(x);
         let shipped = EdgeSE3Prior::new(g.add_vertex(v), z, info, 0, offset);
-        let w = AdVertexSE3::from(&v);
-        let derived = AdEdgeSE3Prior::new((g.add_vertex(w),), z, info, &offset);
         worst.check(
             &shipped.linearize((&v,)),
-            &derived.linearize((&w,)),
-            &[
-                numeric_jacobian(&shipped, (&v,)),
-                numeric_jacobian(&derived, (&w,)),
-            ],
+            &shipped.linearize_autodiff((&v,)),
+            &[numeric_jacobian(&shipped, (&v,))],
         );
     }
 }
@@ -268,15 +263,10 @@ fn edge_se3_point_xyz_autodiff_matches_analytic_and_numeric() {
         let mut g = Graph::new();
         let (v, vp) = (VertexSE3(x), VertexPointXYZ(p));
         let shipped = EdgeSE3PointXYZ::new(g.add_vertex(v), g.add_vertex(vp), z, info, 0, offset);
-        let (w, wp) = (AdVertexSE3::from(&v), AdPointXYZ::from(&vp));
-        let derived = AdEdgeSE3PointXYZ::new((g.add_vertex(w), g.add_vertex(wp)), z, info, &offset);
         worst.check(
             &shipped.linearize((&v, &vp)),
-            &derived.linearize((&w, &wp)),
-            &[
-                numeric_jacobian(&shipped, (&v, &vp)),
-                numeric_jacobian(&derived, (&w, &wp)),
-            ],
+            &shipped.linearize_autodiff((&v, &vp)),
+            &[numeric_jacobian(&shipped, (&v, &vp))],
         );
     }
 }
@@ -300,15 +290,10 @@ fn edge_se3_expmap_autodiff_matches_analytic_and_numeric() {
             worst.skip();
             continue;
         }
-        let (wi, wj) = (AdVertexSE3Expmap::from(&vi), AdVertexSE3Expmap::from(&vj));
-        let derived = AdEdgeSE3Expmap::new((g.add_vertex(wi), g.add_vertex(wj)), c, info);
         worst.check(
             &shipped.linearize((&vi, &vj)),
-            &derived.linearize((&wi, &wj)),
-            &[
-                numeric_jacobian(&shipped, (&vi, &vj)),
-                numeric_jacobian(&derived, (&wi, &wj)),
-            ],
+            &shipped.linearize_autodiff((&vi, &vj)),
+            &[numeric_jacobian(&shipped, (&vi, &vj))],
         );
     }
 }
@@ -347,20 +332,10 @@ fn edge_project_xyz2uv_autodiff_matches_analytic_and_numeric() {
         let mut g = Graph::new();
         let shipped =
             EdgeProjectXYZ2UV::new(g.add_vertex(vx), g.add_vertex(vt), z, info, 0, camera());
-        let (wx, wt) = (AdPointXYZ::from(&vx), AdVertexSE3Expmap::from(&vt));
-        let derived = AdEdgeProjectXYZ2UV {
-            ids: (g.add_vertex(wx), g.add_vertex(wt)),
-            z,
-            info,
-            camera: camera(),
-        };
         worst.check(
             &shipped.linearize((&vx, &vt)),
-            &derived.linearize((&wx, &wt)),
-            &[
-                numeric_jacobian(&shipped, (&vx, &vt)),
-                numeric_jacobian(&derived, (&wx, &wt)),
-            ],
+            &shipped.linearize_autodiff((&vx, &vt)),
+            &[numeric_jacobian(&shipped, (&vx, &vt))],
         );
     }
 }
@@ -381,20 +356,10 @@ fn edge_project_xyz2uvu_autodiff_matches_analytic_and_numeric() {
         let mut g = Graph::new();
         let shipped =
             EdgeProjectXYZ2UVU::new(g.add_vertex(vx), g.add_vertex(vt), z, info, 0, camera());
-        let (wx, wt) = (AdPointXYZ::from(&vx), AdVertexSE3Expmap::from(&vt));
-        let derived = AdEdgeProjectXYZ2UVU {
-            ids: (g.add_vertex(wx), g.add_vertex(wt)),
-            z,
-            info,
-            camera: camera(),
-        };
         worst.check(
             &shipped.linearize((&vx, &vt)),
-            &derived.linearize((&wx, &wt)),
-            &[
-                numeric_jacobian(&shipped, (&vx, &vt)),
-                numeric_jacobian(&derived, (&wx, &wt)),
-            ],
+            &shipped.linearize_autodiff((&vx, &vt)),
+            &[numeric_jacobian(&shipped, (&vx, &vt))],
         );
     }
 }
@@ -429,61 +394,111 @@ fn edge_bal_projection_autodiff_matches_analytic_and_numeric() {
         let (vc, vx) = (VertexBalCamera::new(r, t, f, k1, k2), VertexPointXYZ(x));
         let mut g = Graph::new();
         let shipped = EdgeBalProjection::new(g.add_vertex(vc), g.add_vertex(vx), z);
-        let (wc, wx) = (AdVertexBalCamera::from(&vc), AdPointXYZ::from(&vx));
-        let derived = AdEdgeBalProjection::new((g.add_vertex(wc), g.add_vertex(wx)), z);
-        assert_eq!(derived.information(), shipped.information());
+        assert_eq!(shipped.information(), &Matrix2::identity());
         worst.check(
             &shipped.linearize((&vc, &vx)),
-            &derived.linearize((&wc, &wx)),
-            &[
-                numeric_jacobian(&shipped, (&vc, &vx)),
-                numeric_jacobian(&derived, (&wc, &wx)),
-            ],
+            &shipped.linearize_autodiff((&vc, &vx)),
+            &[numeric_jacobian(&shipped, (&vc, &vx))],
         );
     }
 }
 
-/// The mirror vertices use the shipped charts: their `oplus` for `f64` moves the estimate as
-/// the shipped `oplus` does (same pose to rounding), for increments of every size class.
-#[test]
-fn mirror_charts_match_the_shipped_charts() {
-    use graphopt::core::Vertex as _;
-    let mut rng = Rng(0x3C6E_F372_FE94_F82B);
-    for scale in [0.0, 1e-8, 1e-3, 0.3] {
-        for _ in 0..50 {
-            let x = rng.pose();
-            let d: [f64; 6] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0) * scale);
-            let (mut v, mut e) = (VertexSE3(x), VertexSE3Expmap(x));
-            let (mut w, mut we) = (AdVertexSE3::from(&v), AdVertexSE3Expmap::from(&e));
-            v.oplus(&d);
-            w.oplus(&d);
-            e.oplus(&d);
-            we.oplus(&d);
-            let back = AdVertexSE3::from(&v);
-            assert!((back.t - w.t).amax() < 1e-12 && (back.q - w.q).amax() < 1e-14);
-            let back = AdVertexSE3Expmap::from(&e);
-            assert!((back.t - we.t).amax() < 1e-12 && (back.q - we.q).amax() < 1e-14);
+/// Largest difference, relative to `max(1, |value|)`, between two jets' values and lanes.
+fn jet_diff<const N: usize>(a: &Jet<N>, b: &Jet<N>) -> f64 {
+    let scale = b.re.abs().max(1.0);
+    a.eps
+        .iter()
+        .zip(&b.eps)
+        .fold((a.re - b.re).abs(), |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
 
-            let c = VertexBalCamera::new(
-                so3_log_f64(&rng.rotation()) * 0.9,
-                x.translation(),
-                500.0,
-                0.1,
-                0.01,
-            );
-            let d9: [f64; 9] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0) * scale);
-            let (mut c, mut wc) = (c, AdVertexBalCamera::from(&c));
-            c.oplus(&d9);
-            wc.oplus(&d9);
-            let back = AdVertexBalCamera::from(&c);
-            assert!((back.r - wc.r).amax() < 1e-12, "{} {}", back.r, wc.r);
-            assert!((back.t - wc.t).amax() < 1e-12 && (back.f - wc.f).abs() < 1e-12);
+fn se3_jet_diff<const N: usize>(a: &GenericSE3<Jet<N>>, b: &GenericSE3<Jet<N>>) -> f64 {
+    let (ta, tb) = (a.translation(), b.translation());
+    let (qa, qb) = (quat_coords(a.rotation()), quat_coords(b.rotation()));
+    (0..3)
+        .map(|i| jet_diff(&ta[i], &tb[i]))
+        .chain((0..4).map(|i| jet_diff(&qa[i], &qb[i])))
+        .fold(0.0, f64::max)
+}
+
+/// The seeded lifts of the shipped 3D vertices (their first-order `⊞` at zero, set lane by
+/// lane) equal the generic default: `lift`, then `oplus_lifted` (with its re-normalization) on
+/// seeded jets, for random estimates, at a lane offset.
+#[test]
+fn seeded_lifts_match_the_generic_default() {
+    let mut rng = Rng(0x3C6E_F372_FE94_F82B);
+    let mut worst = 0.0f64;
+    for _ in 0..200 {
+        let x = rng.pose();
+        let v = VertexSE3(x);
+        let d = se3_jet_diff(
+            &v.lift_seeded::<14, 6>(5),
+            &lift_seeded_default::<_, 14, 6>(&v, 5),
+        );
+        worst = worst.max(d);
+        let e = VertexSE3Expmap(x);
+        let d = se3_jet_diff(
+            &e.lift_seeded::<14, 6>(5),
+            &lift_seeded_default::<_, 14, 6>(&e, 5),
+        );
+        worst = worst.max(d);
+        let p = VertexPointXYZ(x.translation());
+        let (a, b) = (
+            p.lift_seeded::<5, 3>(2),
+            lift_seeded_default::<_, 5, 3>(&p, 2),
+        );
+        worst = worst.max((0..3).map(|i| jet_diff(&a[i], &b[i])).fold(0.0, f64::max));
+
+        let r = so3_log_f64(&rng.rotation()) * 0.95;
+        let c = VertexBalCamera::new(r, x.translation(), 500.0, 0.1, 0.01);
+        let (a, b) = (
+            c.lift_seeded::<12, 9>(3),
+            lift_seeded_default::<_, 12, 9>(&c, 3),
+        );
+        let mut d = 0.0f64;
+        for i in 0..3 {
+            d = d.max(jet_diff(&a.rotation_vector()[i], &b.rotation_vector()[i]));
+            d = d.max(jet_diff(&a.translation()[i], &b.translation()[i]));
+            for j in 0..3 {
+                d = d.max(jet_diff(
+                    &a.rotation_matrix()[(i, j)],
+                    &b.rotation_matrix()[(i, j)],
+                ));
+            }
         }
+        d = d.max(jet_diff(&a.focal_length(), &b.focal_length()));
+        d = d.max(jet_diff(&a.distortion().0, &b.distortion().0));
+        d = d.max(jet_diff(&a.distortion().1, &b.distortion().1));
+        assert!(d < 1e-12, "BAL camera: seeded lift differs by {d:e}");
+        worst = worst.max(d);
+    }
+    assert!(
+        worst < 1e-12,
+        "seeded lift differs from the default by {worst:e}"
+    );
+}
+
+/// A user's autodiff edge on the shipped `VertexSE3`, reusing the shipped error.
+#[derive(Clone, Debug, Edge)]
+#[edge(vertices(VertexSE3, VertexSE3), dim = 6, error = Self::residual)]
+struct UserSE3 {
+    #[edge(ids)]
+    ids: (VertexId<VertexSE3>, VertexId<VertexSE3>),
+    #[edge(measurement)]
+    z: EdgeSE3,
+    #[edge(information)]
+    info: Matrix6<f64>,
+}
+
+impl UserSE3 {
+    fn residual<T: Real>(&self, a: &GenericSE3<T>, b: &GenericSE3<T>) -> SVector<T, 6> {
+        self.z.residual(a, b)
     }
 }
 
-/// The check above can fail: the Jacobian of `EdgeSE3` with its two vertex blocks swapped (a
-/// mirror that ordered its vertices wrongly) is rejected.
+/// The check above can fail: the Jacobian of `EdgeSE3` with its two vertex blocks swapped (an
+/// autodiff that ordered its vertices wrongly) is rejected.
 #[test]
 #[should_panic(expected = "analytic vs autodiff")]
 fn mismatch_is_detected() {
@@ -494,9 +509,7 @@ fn mismatch_is_detected() {
     let (vi, vj) = (VertexSE3(xi), VertexSE3(xj));
     let info = Matrix6::identity();
     let shipped = EdgeSE3::new(g.add_vertex(vi), g.add_vertex(vj), z, info);
-    let (wi, wj) = (AdVertexSE3::from(&vi), AdVertexSE3::from(&vj));
-    let derived = AdEdgeSE3::new((g.add_vertex(wi), g.add_vertex(wj)), z, info);
-    let (e, j) = derived.linearize((&wi, &wj));
+    let (e, j) = shipped.linearize_autodiff((&vi, &vj));
     let mut swapped = j;
     swapped.columns_mut(0, 6).copy_from(&j.columns(6, 6));
     swapped.columns_mut(6, 6).copy_from(&j.columns(0, 6));

@@ -96,6 +96,11 @@ pub trait Real:
     fn abs(self) -> Self;
     /// `√(self² + other²)`.
     fn hypot(self, other: Self) -> Self;
+    /// The same derivative with the value replaced by `v` (`f64`: `v` itself). Wrapping an
+    /// angle by a multiple of `2π` is such a change: the derivative passes through.
+    fn with_value(self, v: f64) -> Self {
+        self + (v - self.value())
+    }
     /// The angle wrapped to `[−π, π)`; the derivative passes through unchanged.
     fn normalize_angle(self) -> Self {
         let v = self.value();
@@ -104,7 +109,7 @@ pub trait Real:
         }
         let wrapped =
             (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-        self + (wrapped - v)
+        self.with_value(wrapped)
     }
 }
 
@@ -112,6 +117,10 @@ impl Real for f64 {
     #[inline(always)]
     fn from_f64(x: f64) -> Self {
         x
+    }
+    #[inline(always)]
+    fn with_value(self, v: f64) -> Self {
+        v
     }
     #[inline(always)]
     fn value(self) -> f64 {
@@ -210,6 +219,13 @@ impl<const N: usize> Real for Jet<N> {
         Jet::constant(x)
     }
     #[inline(always)]
+    fn with_value(self, v: f64) -> Self {
+        Jet {
+            re: v,
+            eps: self.eps,
+        }
+    }
+    #[inline(always)]
     fn value(self) -> f64 {
         self.re
     }
@@ -286,6 +302,38 @@ pub trait AutoDiffVertex: Vertex + Lift {
     fn as_lifted(&self) -> &Self::Lifted<f64>;
     /// `x ← x ⊞ δ` with scalar `T`; `delta` has length [`Vertex::DIM`].
     fn oplus_lifted<T: Real>(x: &mut Self::Lifted<T>, delta: &[T]);
+
+    /// `lift(x) ⊞ ε` with `ε_c` the jet whose lane `offset + c` is 1 (`c < K`, `K` =
+    /// [`Vertex::DIM`]): the estimate and, in its lanes, the first derivatives of the chart at
+    /// `δ = 0`. This is where every autodiff Jacobian starts ([`lift_perturbed`]).
+    ///
+    /// The default lifts the estimate and runs [`AutoDiffVertex::oplus_lifted`] on jets.
+    /// A type may override it with the closed-form first-order expansion of its `⊞` at zero
+    /// (for a rotation, `R ⊞ ε = R + R[ε]×`: lanes set from `R`, no jet arithmetic and no
+    /// re-normalization, whose derivative at a unit quaternion is zero); the override must
+    /// give the same value and lanes as the default, to rounding. The shipped types of
+    /// `graphopt-types` do, and their tests compare the two.
+    #[inline(always)]
+    fn lift_seeded<const N: usize, const K: usize>(&self, offset: usize) -> Self::Lifted<Jet<N>> {
+        let mut x = self.lift::<Jet<N>>();
+        let delta: [Jet<N>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
+        Self::oplus_lifted(&mut x, &delta);
+        x
+    }
+}
+
+/// [`AutoDiffVertex::lift_seeded`] through the generic default (`lift`, then `oplus_lifted`
+/// on seeded jets), whatever the type overrides: the reference that overrides are tested
+/// against.
+pub fn lift_seeded_default<V: AutoDiffVertex, const N: usize, const K: usize>(
+    v: &V,
+    offset: usize,
+) -> V::Lifted<Jet<N>> {
+    const { assert!(K == V::DIM, "seed count differs from the vertex dimension") };
+    let mut x = v.lift::<Jet<N>>();
+    let delta: [Jet<N>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
+    V::oplus_lifted(&mut x, &delta);
+    x
 }
 
 /// Lifts `v` to jets with `N` lanes and moves it by the seeded increment whose coordinate `c`
@@ -299,10 +347,48 @@ pub fn lift_perturbed<V: AutoDiffVertex, const N: usize, const K: usize>(
     offset: usize,
 ) -> V::Lifted<Jet<N>> {
     const { assert!(K == V::DIM, "seed count differs from the vertex dimension") };
-    let mut x = v.lift::<Jet<N>>();
-    let delta: [Jet<N>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
-    V::oplus_lifted(&mut x, &delta);
-    x
+    v.lift_seeded::<N, K>(offset)
+}
+
+/// The error and Jacobian of `f` at `a` by forward-mode autodiff, `f` being an error written
+/// over any [`Real`] and called here on jets (`N` = `A::DIM`).
+///
+/// What a hand-written [`Edge::linearize`](crate::Edge::linearize) calls to use autodiff, and
+/// what analytic Jacobians are tested against.
+#[inline(always)]
+pub fn jacobian1<A: AutoDiffVertex, const E: usize, const N: usize>(
+    a: &A,
+    f: impl FnOnce(&A::Lifted<Jet<N>>) -> SVector<Jet<N>, E>,
+) -> (SVector<f64, E>, SMatrix<f64, E, N>) {
+    let ja = lift_perturbed::<A, N, N>(a, 0);
+    split_jets(&f(&ja))
+}
+
+/// The error and Jacobian of `f` at `(a, b)` by forward-mode autodiff: `a` seeded on lanes
+/// `0..DA`, `b` on `DA..N` (`N = DA + DB`), so the columns are grouped by vertex as
+/// [`Edge::linearize`](crate::Edge::linearize) returns them.
+#[inline(always)]
+pub fn jacobian2<
+    A: AutoDiffVertex,
+    B: AutoDiffVertex,
+    const E: usize,
+    const DA: usize,
+    const DB: usize,
+    const N: usize,
+>(
+    a: &A,
+    b: &B,
+    f: impl FnOnce(&A::Lifted<Jet<N>>, &B::Lifted<Jet<N>>) -> SVector<Jet<N>, E>,
+) -> (SVector<f64, E>, SMatrix<f64, E, N>) {
+    const {
+        assert!(
+            DA + DB == N,
+            "lane count differs from the sum of the dimensions"
+        )
+    };
+    let ja = lift_perturbed::<A, N, DA>(a, 0);
+    let jb = lift_perturbed::<B, N, DB>(b, DA);
+    split_jets(&f(&ja, &jb))
 }
 
 /// Splits a vector of jets into its value and its `E × N` Jacobian (row `r` = lanes of `e[r]`).

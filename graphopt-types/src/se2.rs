@@ -1,7 +1,13 @@
-//! SE(2): rigid motions of the plane, as `(x, y, θ)`.
+//! SE(2): rigid motions of the plane, as `(x, y, θ)`, generic over the scalar.
 //!
 //! `T = [R(θ) t; 0 1]`; composition `T₁T₂ = (t₁ + R₁t₂, θ₁ + θ₂)`; angles are kept in `(−π, π]`.
+//!
+//! [`SE2<T>`] is written once for any [`Real`] scalar: `SE2` (= `SE2<f64>`) for estimates and
+//! measurements, `SE2<Jet<N>>` inside autodiff, so an error function written over `T: Real`
+//! runs unchanged on both. Wrapping an angle moves its value by a multiple of `2π` and keeps
+//! its derivative ([`Real::with_value`]).
 
+use graphopt_core::Real;
 use nalgebra::{Matrix2, Vector2, Vector3};
 
 /// Normalizes an angle to `(−π, π]`.
@@ -13,43 +19,59 @@ pub fn normalize_angle(a: f64) -> f64 {
     r
 }
 
-/// A 2D rigid transform.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SE2 {
-    /// Translation.
-    pub t: Vector2<f64>,
-    /// Rotation angle in radians, in `(−π, π]`.
-    pub theta: f64,
+/// [`normalize_angle`] for any scalar: the value wrapped to `(−π, π]`, the derivative kept.
+#[inline]
+pub fn wrap_angle<T: Real>(a: T) -> T {
+    let v = a.value();
+    if v > -std::f64::consts::PI && v <= std::f64::consts::PI {
+        return a;
+    }
+    a.with_value(normalize_angle(v))
 }
 
-impl Default for SE2 {
+/// A 2D rigid transform with scalar `T` (`f64` unless said otherwise).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SE2<T = f64> {
+    /// Translation.
+    pub t: Vector2<T>,
+    /// Rotation angle in radians, in `(−π, π]`.
+    pub theta: T,
+}
+
+impl<T: Real> Default for SE2<T> {
     fn default() -> Self {
         Self::identity()
     }
 }
 
-impl SE2 {
+impl<T: Real> SE2<T> {
     /// The transform `(x, y, θ)`; θ is normalized.
-    pub fn new(x: f64, y: f64, theta: f64) -> Self {
+    #[inline]
+    pub fn new(x: T, y: T, theta: T) -> Self {
         Self {
             t: Vector2::new(x, y),
-            theta: normalize_angle(theta),
+            theta: wrap_angle(theta),
         }
     }
     /// The identity.
     pub fn identity() -> Self {
-        Self::new(0.0, 0.0, 0.0)
+        Self {
+            t: Vector2::zeros(),
+            theta: T::zero(),
+        }
     }
     /// From the vector `(x, y, θ)` (g2o's `v2t`).
-    pub fn from_vector(v: &Vector3<f64>) -> Self {
+    pub fn from_vector(v: &Vector3<T>) -> Self {
         Self::new(v[0], v[1], v[2])
     }
     /// To the vector `(x, y, θ)` (g2o's `t2v`).
-    pub fn to_vector(&self) -> Vector3<f64> {
+    #[inline]
+    pub fn to_vector(&self) -> Vector3<T> {
         Vector3::new(self.t.x, self.t.y, self.theta)
     }
     /// The rotation matrix `R(θ)`.
-    pub fn rotation(&self) -> Matrix2<f64> {
+    #[inline]
+    pub fn rotation(&self) -> Matrix2<T> {
         let (s, c) = self.theta.sin_cos();
         Matrix2::new(c, -s, s, c)
     }
@@ -58,29 +80,56 @@ impl SE2 {
         let rt = self.rotation().transpose();
         Self {
             t: -(rt * self.t),
-            theta: normalize_angle(-self.theta),
+            theta: wrap_angle(-self.theta),
         }
     }
     /// `self · other`.
-    pub fn compose(&self, other: &SE2) -> Self {
+    #[inline]
+    pub fn compose(&self, other: &SE2<T>) -> Self {
         Self {
             t: self.t + self.rotation() * other.t,
-            theta: normalize_angle(self.theta + other.theta),
+            theta: wrap_angle(self.theta + other.theta),
+        }
+    }
+    /// `self⁻¹ · other = (Rᵀ(t' − t), θ' − θ)`, without forming the inverse.
+    #[inline]
+    pub fn inverse_compose(&self, other: &SE2<T>) -> Self {
+        Self {
+            t: self.inverse_transform(&other.t),
+            theta: wrap_angle(other.theta - self.theta),
         }
     }
     /// `T p = R p + t`.
-    pub fn transform(&self, p: &Vector2<f64>) -> Vector2<f64> {
+    #[inline]
+    pub fn transform(&self, p: &Vector2<T>) -> Vector2<T> {
         self.rotation() * p + self.t
     }
     /// `T⁻¹ p = Rᵀ(p − t)`.
-    pub fn inverse_transform(&self, p: &Vector2<f64>) -> Vector2<f64> {
+    #[inline]
+    pub fn inverse_transform(&self, p: &Vector2<T>) -> Vector2<T> {
         self.rotation().transpose() * (p - self.t)
     }
 }
 
-impl std::ops::Mul for SE2 {
-    type Output = SE2;
-    fn mul(self, rhs: SE2) -> SE2 {
+impl SE2<f64> {
+    /// `self · x` for a constant `self` and any scalar `x`: every product is `T × f64`, half
+    /// the cost of lifting `self` first when `T` is a jet.
+    #[inline]
+    pub fn compose_lifted<T: Real>(&self, x: &SE2<T>) -> SE2<T> {
+        let (s, c) = self.theta.sin_cos();
+        SE2 {
+            t: Vector2::new(
+                x.t.x * c - x.t.y * s + self.t.x,
+                x.t.x * s + x.t.y * c + self.t.y,
+            ),
+            theta: wrap_angle(x.theta + self.theta),
+        }
+    }
+}
+
+impl<T: Real> std::ops::Mul for SE2<T> {
+    type Output = SE2<T>;
+    fn mul(self, rhs: SE2<T>) -> SE2<T> {
         self.compose(&rhs)
     }
 }

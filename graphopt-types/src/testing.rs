@@ -49,6 +49,7 @@ pub fn check_manifold<V: Manifold + Debug>(samples: &[V], deltas: &[Vec<f64>], t
         let mut x0 = x.clone();
         x0.oplus(&zero);
         let d0 = x0.ominus(x);
+        let d0 = d0.as_ref();
         assert_eq!(
             d0.len(),
             V::DIM,
@@ -57,7 +58,7 @@ pub fn check_manifold<V: Manifold + Debug>(samples: &[V], deltas: &[Vec<f64>], t
             V::DIM
         );
         assert!(
-            max_abs(&d0) <= tol,
+            max_abs(d0) <= tol,
             "x ⊞ 0 ≠ x for x = {x:?}: (x ⊞ 0) ⊟ x = {d0:?}"
         );
         for d in deltas {
@@ -66,21 +67,22 @@ pub fn check_manifold<V: Manifold + Debug>(samples: &[V], deltas: &[Vec<f64>], t
             let mut y = x.clone();
             y.oplus(d);
             let back = y.ominus(x);
-            let err = max_diff(&back, d);
+            let back = back.as_ref();
+            let err = max_diff(back, d);
             assert!(
                 err <= tol * scale,
                 "(x ⊞ δ) ⊟ x ≠ δ for x = {x:?}, δ = {d:?}: got {back:?} (deviation {err:e})"
             );
             let mut z = x.clone();
-            z.oplus(&back);
+            z.oplus(back);
             let gap = z.ominus(&y);
             assert!(
-                max_abs(&gap) <= tol * scale,
+                max_abs(gap.as_ref()) <= tol * scale,
                 "x ⊞ (y ⊟ x) ≠ y for x = {x:?}, δ = {d:?}: deviation {gap:?}"
             );
             if max_abs(d) > 1e3 * tol {
                 assert!(
-                    max_abs(&back) > 0.0,
+                    max_abs(back) > 0.0,
                     "x ⊞ δ = x for x = {x:?}, δ = {d:?}: oplus ignored the increment"
                 );
             }

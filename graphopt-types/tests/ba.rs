@@ -434,5 +434,5 @@ fn bal_edge_round_trips_a_perturbation_through_se3() {
         assert!((t.transform(&x) - c.to_camera(&x)).amax() < 1e-12);
     }
     let c = VertexBalCamera::default();
-    assert_eq!(c.ominus(&c), vec![0.0; 9]);
+    assert_eq!(c.ominus(&c), [0.0; 9]);
 }

@@ -11,33 +11,35 @@
 //! with `R(r) = Exp(r)` (angle `‖r‖` about `r/‖r‖`). The camera looks down its −z axis: a
 //! point is in front of it when `Pz < 0`.
 
-use graphopt_core::{Edge, Vertex, VertexId};
+use graphopt_core::autodiff::jacobian2;
+use graphopt_core::{AutoDiffVertex, Edge, Jet, Lift, Real, Vertex, VertexId};
 use nalgebra::{ArrayStorage, Matrix2, Matrix2x3, Matrix3, SMatrix, Vector2, Vector3};
 
 use crate::manifold::Manifold;
-use crate::se3::{skew, so3_exp, so3_log, SMALL_ANGLE};
+use crate::se3::{quat_conj, quat_mul, skew, so3_exp, so3_left_jacobian_inv, so3_log, SMALL_ANGLE};
 use crate::slam3d::VertexPointXYZ;
 
 /// The rotation matrix `Exp(r) = I + (sin θ/θ)[r]× + ((1 − cos θ)/θ²)[r]×²`, `θ = ‖r‖`
-/// (Rodrigues' formula; Taylor series below `θ = 10⁻²`).
-pub fn rodrigues(r: &Vector3<f64>) -> Matrix3<f64> {
-    let theta2 = r.norm_squared();
-    let theta = theta2.sqrt();
-    let (a, b) = if theta < SMALL_ANGLE {
+/// (Rodrigues' formula; Taylor series in `θ²` below `θ = 10⁻²`), with any scalar.
+pub fn rodrigues<T: Real>(r: &Vector3<T>) -> Matrix3<T> {
+    let theta2 = r.dot(r);
+    let (a, b) = if theta2.value() < SMALL_ANGLE * SMALL_ANGLE {
         let t4 = theta2 * theta2;
         (
-            1.0 - theta2 / 6.0 + t4 / 120.0,
-            0.5 - theta2 / 24.0 + t4 / 720.0,
+            T::one() - theta2 / 6.0 + t4 / 120.0,
+            T::from_f64(0.5) - theta2 / 24.0 + t4 / 720.0,
         )
     } else {
+        let theta = theta2.sqrt();
         let (s, c) = theta.sin_cos();
-        (s / theta, (1.0 - c) / theta2)
+        (s / theta, (T::one() - c) / theta2)
     };
     let w = skew(r);
     Matrix3::identity() + w * a + w * w * b
 }
 
-/// A BAL camera (see the module docs), with its rotation matrix cached.
+/// A BAL camera (see the module docs) with scalar `T` (`f64` unless said otherwise), with its
+/// rotation matrix cached.
 ///
 /// Tangent (9, in the parameter order): `δ = [δω (3), δt (3), δf, δk₁, δk₂]`. Update:
 /// **left-multiplicative on the rotation**, `R ← Exp(δω) · R` (the stored Rodrigues vector
@@ -47,14 +49,18 @@ pub fn rodrigues(r: &Vector3<f64>) -> Matrix3<f64> {
 /// `δ` to `r` instead; both have the same minimizers.
 ///
 /// `⊟`: `[Log(R R₀ᵀ), t − t₀, f − f₀, k₁ − k₁₀, k₂ − k₂₀]`.
+///
+/// Autodiff: lifts to `VertexBalCamera<T>`; the seeded lift sets `R + [ε]× R`,
+/// `r + J_l(r)⁻¹ ε` (`J_l` the left Jacobian of SO(3)) and the additive parameters lane by
+/// lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VertexBalCamera {
-    r: Vector3<f64>,
-    t: Vector3<f64>,
-    f: f64,
-    k1: f64,
-    k2: f64,
-    rot: Matrix3<f64>,
+pub struct VertexBalCamera<T = f64> {
+    r: Vector3<T>,
+    t: Vector3<T>,
+    f: T,
+    k1: T,
+    k2: T,
+    rot: Matrix3<T>,
 }
 
 impl Default for VertexBalCamera {
@@ -65,19 +71,6 @@ impl Default for VertexBalCamera {
 }
 
 impl VertexBalCamera {
-    /// A camera with Rodrigues rotation `r`, translation `t`, focal length `f` and radial
-    /// distortion `k1`, `k2`.
-    pub fn new(r: Vector3<f64>, t: Vector3<f64>, f: f64, k1: f64, k2: f64) -> Self {
-        Self {
-            r,
-            t,
-            f,
-            k1,
-            k2,
-            rot: rodrigues(&r),
-        }
-    }
-
     /// A camera from its 9 parameters in BAL order `r[3] t[3] f k1 k2`.
     pub fn from_params(p: &[f64; 9]) -> Self {
         Self::new(
@@ -88,80 +81,153 @@ impl VertexBalCamera {
             p[8],
         )
     }
+}
+
+impl<T: Real> VertexBalCamera<T> {
+    /// A camera with Rodrigues rotation `r`, translation `t`, focal length `f` and radial
+    /// distortion `k1`, `k2`.
+    pub fn new(r: Vector3<T>, t: Vector3<T>, f: T, k1: T, k2: T) -> Self {
+        Self {
+            r,
+            t,
+            f,
+            k1,
+            k2,
+            rot: rodrigues(&r),
+        }
+    }
 
     /// The 9 parameters in BAL order `r[3] t[3] f k1 k2`.
-    pub fn params(&self) -> [f64; 9] {
+    pub fn params(&self) -> [T; 9] {
         [
             self.r.x, self.r.y, self.r.z, self.t.x, self.t.y, self.t.z, self.f, self.k1, self.k2,
         ]
     }
 
     /// The Rodrigues rotation vector `r`.
-    pub fn rotation_vector(&self) -> Vector3<f64> {
+    pub fn rotation_vector(&self) -> Vector3<T> {
         self.r
     }
 
     /// The rotation matrix `R(r)`.
-    pub fn rotation_matrix(&self) -> &Matrix3<f64> {
+    pub fn rotation_matrix(&self) -> &Matrix3<T> {
         &self.rot
     }
 
     /// The translation `t`.
-    pub fn translation(&self) -> Vector3<f64> {
+    pub fn translation(&self) -> Vector3<T> {
         self.t
     }
 
     /// The focal length `f`.
-    pub fn focal_length(&self) -> f64 {
+    pub fn focal_length(&self) -> T {
         self.f
     }
 
     /// The radial distortion coefficients `(k₁, k₂)`.
-    pub fn distortion(&self) -> (f64, f64) {
+    pub fn distortion(&self) -> (T, T) {
         (self.k1, self.k2)
     }
 
     /// The camera centre in world coordinates, `−Rᵀ t`.
-    pub fn center(&self) -> Vector3<f64> {
+    pub fn center(&self) -> Vector3<T> {
         -(self.rot.transpose() * self.t)
     }
 
     /// The point in camera coordinates, `P = R X + t` (in front of the camera iff `Pz < 0`).
-    pub fn to_camera(&self, x: &Vector3<f64>) -> Vector3<f64> {
+    #[inline]
+    pub fn to_camera(&self, x: &Vector3<T>) -> Vector3<T> {
         self.rot * x + self.t
     }
 
     /// The predicted pixel `f ρ(p) p` of a world point.
-    pub fn project(&self, x: &Vector3<f64>) -> Vector2<f64> {
+    #[inline]
+    pub fn project(&self, x: &Vector3<T>) -> Vector2<T> {
         let pc = self.to_camera(x);
-        let p = Vector2::new(-pc.x / pc.z, -pc.y / pc.z);
-        let r2 = p.norm_squared();
-        p * (self.f * (1.0 + r2 * (self.k1 + self.k2 * r2)))
+        let iz = -T::one() / pc.z;
+        let (px, py) = (pc.x * iz, pc.y * iz);
+        let r2 = px * px + py * py;
+        let frho = self.f * (T::one() + r2 * (self.k1 + self.k2 * r2));
+        Vector2::new(frho * px, frho * py)
     }
+}
+
+/// `R ← Exp(δω) R`, the rest additive, with any scalar.
+#[inline]
+fn bal_oplus<T: Real>(c: &mut VertexBalCamera<T>, d: &[T]) {
+    let dw = Vector3::new(d[0], d[1], d[2]);
+    c.r = so3_log(&quat_mul(&so3_exp(&dw), &so3_exp(&c.r)));
+    c.rot = rodrigues(&c.r);
+    c.t += Vector3::new(d[3], d[4], d[5]);
+    c.f += d[6];
+    c.k1 += d[7];
+    c.k2 += d[8];
 }
 
 impl Vertex for VertexBalCamera {
     const DIM: usize = 9;
     fn oplus(&mut self, d: &[f64]) {
-        let dw = Vector3::new(d[0], d[1], d[2]);
-        if dw != Vector3::zeros() {
-            let q = so3_exp(&dw) * so3_exp(&self.r);
-            self.r = so3_log(&q);
-            self.rot = rodrigues(&self.r);
+        bal_oplus(self, d);
+    }
+}
+
+impl Lift for VertexBalCamera {
+    type Lifted<T: Real> = VertexBalCamera<T>;
+    #[inline(always)]
+    fn lift<T: Real>(&self) -> VertexBalCamera<T> {
+        VertexBalCamera {
+            r: self.r.lift(),
+            t: self.t.lift(),
+            f: T::from_f64(self.f),
+            k1: T::from_f64(self.k1),
+            k2: T::from_f64(self.k2),
+            rot: self.rot.lift(),
         }
-        self.t += Vector3::new(d[3], d[4], d[5]);
-        self.f += d[6];
-        self.k1 += d[7];
-        self.k2 += d[8];
+    }
+}
+
+impl AutoDiffVertex for VertexBalCamera {
+    #[inline(always)]
+    fn as_lifted(&self) -> &VertexBalCamera {
+        self
+    }
+    #[inline]
+    fn oplus_lifted<T: Real>(x: &mut VertexBalCamera<T>, delta: &[T]) {
+        bal_oplus(x, delta);
+    }
+    #[inline(always)]
+    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> VertexBalCamera<Jet<N>> {
+        let jet = |re: f64, lanes: [f64; 3]| {
+            let mut j = Jet::<N>::constant(re);
+            j.eps[o..o + 3].copy_from_slice(&lanes);
+            j
+        };
+        let rr = &self.rot;
+        let rot = Matrix3::from_fn(|i, j| match i {
+            0 => jet(rr[(0, j)], [0.0, rr[(2, j)], -rr[(1, j)]]),
+            1 => jet(rr[(1, j)], [-rr[(2, j)], 0.0, rr[(0, j)]]),
+            _ => jet(rr[(2, j)], [rr[(1, j)], -rr[(0, j)], 0.0]),
+        });
+        let ji = so3_left_jacobian_inv(&self.r);
+        let r = Vector3::from_fn(|i, _| jet(self.r[i], [ji[(i, 0)], ji[(i, 1)], ji[(i, 2)]]));
+        VertexBalCamera {
+            r,
+            t: Vector3::from_fn(|i, _| Jet::variable(self.t[i], o + 3 + i)),
+            f: Jet::variable(self.f, o + 6),
+            k1: Jet::variable(self.k1, o + 7),
+            k2: Jet::variable(self.k2, o + 8),
+            rot,
+        }
     }
 }
 
 impl Manifold for VertexBalCamera {
-    fn ominus(&self, base: &Self) -> Vec<f64> {
-        let dq = so3_exp(&self.r) * so3_exp(&base.r).inverse();
+    type Tangent = [f64; 9];
+    fn ominus(&self, base: &Self) -> [f64; 9] {
+        let dq = quat_mul(&so3_exp(&self.r), &quat_conj(&so3_exp(&base.r)));
         let dw = so3_log(&dq);
         let dt = self.t - base.t;
-        vec![
+        [
             dw.x,
             dw.y,
             dw.z,
@@ -213,6 +279,22 @@ impl EdgeBalProjection {
             measurement,
         }
     }
+
+    /// The error `f ρ(p) p − z` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, c: &VertexBalCamera<T>, x: &Vector3<T>) -> Vector2<T> {
+        let uv = c.project(x);
+        Vector2::new(uv.x - self.measurement.x, uv.y - self.measurement.y)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeBalProjection::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (c, x): (&VertexBalCamera, &VertexPointXYZ),
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 12>) {
+        jacobian2::<_, _, 2, 9, 3, 12>(c, x, |c, x| self.residual(c, x))
+    }
 }
 
 impl Edge<2, 12> for EdgeBalProjection {
@@ -224,7 +306,7 @@ impl Edge<2, 12> for EdgeBalProjection {
         &UNIT_INFORMATION
     }
     fn error(&self, (c, x): (&VertexBalCamera, &VertexPointXYZ)) -> Vector2<f64> {
-        c.project(&x.0) - self.measurement
+        self.residual(c, x.as_lifted())
     }
     fn linearize(
         &self,

@@ -16,10 +16,15 @@
 //! which is g2o's `linearizeOplus` for `EdgeProjectXYZ2UV` (there `fx = fy`); g2o differentiates
 //! `EdgeProjectXYZ2UVU` numerically, this crate analytically.
 
-use graphopt_core::{Edge, VertexId};
+//!
+//! Each error is written once over any scalar (`residual::<T>`); `linearize_autodiff` is the
+//! forward-mode autodiff of that very function, which the analytic Jacobians are tested against.
+
+use graphopt_core::autodiff::jacobian2;
+use graphopt_core::{AutoDiffVertex, Edge, Real, VertexId};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x6, SMatrix, Vector2, Vector3};
 
-use crate::se3::skew;
+use crate::se3::{skew, SE3};
 use crate::slam3d::{VertexPointXYZ, VertexSE3Expmap};
 
 /// Pinhole intrinsics and stereo baseline, g2o's `CameraParameters`
@@ -57,15 +62,23 @@ impl CameraParameters {
         }
     }
 
-    /// The left-image pixel of a camera-frame point, g2o's `cam_map`.
-    pub fn project(&self, p: &Vector3<f64>) -> Vector2<f64> {
-        Vector2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)
+    /// The left-image pixel of a camera-frame point, g2o's `cam_map`, with any scalar (the
+    /// intrinsics stay `f64`).
+    #[inline]
+    pub fn project<T: Real>(&self, p: &Vector3<T>) -> Vector2<T> {
+        let iz = T::one() / p.z;
+        Vector2::new(p.x * iz * self.fx + self.cx, p.y * iz * self.fy + self.cy)
     }
 
-    /// `(u, v, u_right)` of a camera-frame point, g2o's `stereocam_uvu_map`.
-    pub fn project_stereo(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let uv = self.project(p);
-        Vector3::new(uv.x, uv.y, self.fx * (p.x - self.baseline) / p.z + self.cx)
+    /// `(u, v, u_right)` of a camera-frame point, g2o's `stereocam_uvu_map`, with any scalar.
+    #[inline]
+    pub fn project_stereo<T: Real>(&self, p: &Vector3<T>) -> Vector3<T> {
+        let iz = T::one() / p.z;
+        Vector3::new(
+            p.x * iz * self.fx + self.cx,
+            p.y * iz * self.fy + self.cy,
+            (p.x - self.baseline) * iz * self.fx + self.cx,
+        )
     }
 
     /// `∂π/∂P` of the left image.
@@ -128,6 +141,22 @@ impl EdgeProjectXYZ2UV {
             camera,
         }
     }
+
+    /// The error `z − π(T X)` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, x: &Vector3<T>, t: &SE3<T>) -> Vector2<T> {
+        let uv = self.camera.project(&t.transform(x));
+        Vector2::new(-uv.x + self.measurement.x, -uv.y + self.measurement.y)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeProjectXYZ2UV::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (x, t): (&VertexPointXYZ, &VertexSE3Expmap),
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 9>) {
+        jacobian2::<_, _, 2, 3, 6, 9>(x, t, |x, t| self.residual(x, t))
+    }
 }
 
 impl Edge<2, 9> for EdgeProjectXYZ2UV {
@@ -139,7 +168,7 @@ impl Edge<2, 9> for EdgeProjectXYZ2UV {
         &self.information
     }
     fn error(&self, (x, t): (&VertexPointXYZ, &VertexSE3Expmap)) -> Vector2<f64> {
-        self.measurement - self.camera.project(&t.0.transform(&x.0))
+        self.residual(x.as_lifted(), t.as_lifted())
     }
     fn linearize(
         &self,
@@ -195,6 +224,23 @@ impl EdgeProjectXYZ2UVU {
             camera,
         }
     }
+
+    /// The error `z − (u, v, u_right)(T X)` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, x: &Vector3<T>, t: &SE3<T>) -> Vector3<T> {
+        let p = self.camera.project_stereo(&t.transform(x));
+        let z = &self.measurement;
+        Vector3::new(-p.x + z.x, -p.y + z.y, -p.z + z.z)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeProjectXYZ2UVU::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (x, t): (&VertexPointXYZ, &VertexSE3Expmap),
+    ) -> (Vector3<f64>, SMatrix<f64, 3, 9>) {
+        jacobian2::<_, _, 3, 3, 6, 9>(x, t, |x, t| self.residual(x, t))
+    }
 }
 
 impl Edge<3, 9> for EdgeProjectXYZ2UVU {
@@ -206,7 +252,7 @@ impl Edge<3, 9> for EdgeProjectXYZ2UVU {
         &self.information
     }
     fn error(&self, (x, t): (&VertexPointXYZ, &VertexSE3Expmap)) -> Vector3<f64> {
-        self.measurement - self.camera.project_stereo(&t.0.transform(&x.0))
+        self.residual(x.as_lifted(), t.as_lifted())
     }
     fn linearize(
         &self,

@@ -1,7 +1,12 @@
 //! 2D edges, with g2o's error definitions and analytic Jacobians.
+//!
+//! Each error is written once, over any scalar (`residual::<T>`): `Edge::error` runs it on
+//! `f64`, `linearize_autodiff` on jets (the autodiff Jacobian of that very function, which the
+//! analytic `Edge::linearize` is tested against, and which `benches/jacobians.rs` times).
 
-use graphopt_core::{Edge, VertexId};
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use graphopt_core::autodiff::{jacobian1, jacobian2};
+use graphopt_core::{AutoDiffVertex, Edge, Real, VertexId};
+use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2, Vector3};
 
 use super::{VertexPointXY, VertexSE2};
 use crate::se2::SE2;
@@ -35,6 +40,25 @@ impl EdgeSE2 {
             inv_measurement: measurement.inverse(),
         }
     }
+
+    /// The error `t2v(Z⁻¹ (Xᵢ⁻¹ Xⱼ))` with any scalar (`Z⁻¹` stays `f64`).
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &SE2<T>, b: &SE2<T>) -> Vector3<T> {
+        let rel = SE2 {
+            t: a.inverse_transform(&b.t),
+            theta: b.theta - a.theta,
+        };
+        self.inv_measurement.compose_lifted(&rel).to_vector()
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (a, b): (&VertexSE2, &VertexSE2),
+    ) -> (Vector3<f64>, SMatrix<f64, 3, 6>) {
+        jacobian2::<_, _, 3, 3, 3, 6>(a, b, |a, b| self.residual(a, b))
+    }
 }
 
 impl Edge<3, 6> for EdgeSE2 {
@@ -46,11 +70,7 @@ impl Edge<3, 6> for EdgeSE2 {
         &self.information
     }
     fn error(&self, (a, b): (&VertexSE2, &VertexSE2)) -> Vector3<f64> {
-        let rel = SE2 {
-            t: a.0.inverse_transform(&b.0.t),
-            theta: b.0.theta - a.0.theta,
-        };
-        self.inv_measurement.compose(&rel).to_vector()
+        self.residual(a.as_lifted(), b.as_lifted())
     }
     fn linearize(
         &self,
@@ -106,6 +126,22 @@ impl EdgeSE2PointXY {
             information,
         }
     }
+
+    /// The error `Xᵢ⁻¹ p − z` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &SE2<T>, p: &Vector2<T>) -> Vector2<T> {
+        let q = a.inverse_transform(p);
+        Vector2::new(q.x - self.measurement.x, q.y - self.measurement.y)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2PointXY::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (a, p): (&VertexSE2, &VertexPointXY),
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 5>) {
+        jacobian2::<_, _, 2, 3, 2, 5>(a, p, |a, p| self.residual(a, p))
+    }
 }
 
 impl Edge<2, 5> for EdgeSE2PointXY {
@@ -117,7 +153,7 @@ impl Edge<2, 5> for EdgeSE2PointXY {
         &self.information
     }
     fn error(&self, (a, p): (&VertexSE2, &VertexPointXY)) -> Vector2<f64> {
-        a.0.inverse_transform(&p.0) - self.measurement
+        self.residual(a.as_lifted(), p.as_lifted())
     }
     fn linearize(
         &self,
@@ -159,6 +195,18 @@ impl EdgeSE2Prior {
             inv_measurement: measurement.inverse(),
         }
     }
+
+    /// The error `t2v(Z⁻¹ X)` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &SE2<T>) -> Vector3<T> {
+        self.inv_measurement.compose_lifted(a).to_vector()
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2Prior::residual`].
+    #[inline]
+    pub fn linearize_autodiff(&self, (a,): (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
+        jacobian1::<_, 3, 3>(a, |a| self.residual(a))
+    }
 }
 
 impl Edge<3, 3> for EdgeSE2Prior {
@@ -170,7 +218,7 @@ impl Edge<3, 3> for EdgeSE2Prior {
         &self.information
     }
     fn error(&self, (a,): (&VertexSE2,)) -> Vector3<f64> {
-        self.inv_measurement.compose(&a.0).to_vector()
+        self.residual(a.as_lifted())
     }
     fn linearize(&self, x: (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
         let mut jac = Matrix3::identity();

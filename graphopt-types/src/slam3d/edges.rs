@@ -10,22 +10,27 @@
 //! `computeEdgeSE3PriorGradient` (both are the exact derivative of the same function) and are
 //! checked against central differences in the tests.
 
-use graphopt_core::{Edge, VertexId};
+//!
+//! Each error is written once over any scalar (`residual::<T>`); `linearize_autodiff` is the
+//! forward-mode autodiff of that very function, which the analytic Jacobians are tested against.
+
+use graphopt_core::autodiff::{jacobian1, jacobian2};
+use graphopt_core::{AutoDiffVertex, Edge, Real, VertexId};
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use super::{VertexPointXYZ, VertexSE3};
-use crate::se3::{skew, SE3};
+use crate::se3::{quat_coords, skew, SE3};
 
-/// `[D.t, D.q.xyz]` with `D.q.w ≥ 0`, and `(w, v)` of that quaternion.
-fn mqt_error(d: &SE3) -> (Vector6<f64>, f64, Vector3<f64>) {
-    let q = d.rotation();
-    let (w, v) = if q.w < 0.0 {
-        (-q.w, -q.imag())
-    } else {
-        (q.w, q.imag())
-    };
+/// `[D.t, D.q.xyz]` with `D.q.w ≥ 0`, and `w` of that quaternion.
+#[inline]
+fn mqt_error<T: Real>(d: &SE3<T>) -> (Vector6<T>, T) {
+    let q = quat_coords(d.rotation());
     let t = d.translation();
-    (Vector6::new(t.x, t.y, t.z, v.x, v.y, v.z), w, v)
+    if q[3].value() < 0.0 {
+        (Vector6::new(t.x, t.y, t.z, -q[0], -q[1], -q[2]), -q[3])
+    } else {
+        (Vector6::new(t.x, t.y, t.z, q[0], q[1], q[2]), q[3])
+    }
 }
 
 /// Relative pose between two 3D poses (odometry, loop closure): g2o's `EdgeSE3`, tag
@@ -68,6 +73,21 @@ impl EdgeSE3 {
             inv_rotation: inv_measurement.rotation_matrix(),
         }
     }
+
+    /// The error `toVectorMQT(Z⁻¹ Xᵢ⁻¹ Xⱼ)` with any scalar (`Z⁻¹` stays `f64`).
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> Vector6<T> {
+        mqt_error(&self.inv_measurement.compose_lifted(&a.inverse_compose(b))).0
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (a, b): (&VertexSE3, &VertexSE3),
+    ) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
+        jacobian2::<_, _, 6, 6, 6, 12>(a, b, |a, b| self.residual(a, b))
+    }
 }
 
 impl Edge<6, 12> for EdgeSE3 {
@@ -79,13 +99,13 @@ impl Edge<6, 12> for EdgeSE3 {
         &self.information
     }
     fn error(&self, (a, b): (&VertexSE3, &VertexSE3)) -> Vector6<f64> {
-        let d = self.inv_measurement * a.0.inverse() * b.0;
-        mqt_error(&d).0
+        self.residual(a.as_lifted(), b.as_lifted())
     }
     fn linearize(&self, (a, b): (&VertexSE3, &VertexSE3)) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
-        let rel = a.0.inverse() * b.0;
-        let d = self.inv_measurement * rel;
-        let (e, w, v) = mqt_error(&d);
+        let rel = a.0.inverse_compose(&b.0);
+        let d = self.inv_measurement.compose(&rel);
+        let (e, w) = mqt_error(&d);
+        let v = Vector3::new(e[3], e[4], e[5]);
         let rz_t = &self.inv_rotation;
         let sv = skew(&v);
         let wi = Matrix3::from_diagonal_element(w);
@@ -142,6 +162,24 @@ impl EdgeSE3Prior {
             offset_rot_t: offset.rotation_matrix().transpose(),
         }
     }
+
+    /// The error `toVectorMQT(Z⁻¹ X P)` with any scalar (`Z⁻¹`, `P` stay `f64`).
+    #[inline]
+    pub fn residual<T: Real>(&self, x: &SE3<T>) -> Vector6<T> {
+        mqt_error(
+            &self
+                .inv_measurement
+                .compose_lifted(x)
+                .compose_const(&self.offset),
+        )
+        .0
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3Prior::residual`].
+    #[inline]
+    pub fn linearize_autodiff(&self, (x,): (&VertexSE3,)) -> (Vector6<f64>, Matrix6<f64>) {
+        jacobian1::<_, 6, 6>(x, |x| self.residual(x))
+    }
 }
 
 impl Edge<6, 6> for EdgeSE3Prior {
@@ -153,11 +191,12 @@ impl Edge<6, 6> for EdgeSE3Prior {
         &self.information
     }
     fn error(&self, (x,): (&VertexSE3,)) -> Vector6<f64> {
-        mqt_error(&(self.inv_measurement * x.0 * self.offset)).0
+        self.residual(x.as_lifted())
     }
     fn linearize(&self, (x,): (&VertexSE3,)) -> (Vector6<f64>, Matrix6<f64>) {
         let d = self.inv_measurement * x.0 * self.offset;
-        let (e, w, v) = mqt_error(&d);
+        let (e, w) = mqt_error(&d);
+        let v = Vector3::new(e[3], e[4], e[5]);
         let drp = d.rotation_matrix() * self.offset_rot_t;
         let mut jac = Matrix6::zeros();
         jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&drp);
@@ -211,6 +250,23 @@ impl EdgeSE3PointXYZ {
             offset_rot_t: offset.rotation_matrix().transpose(),
         }
     }
+
+    /// The error `(X P)⁻¹ p − z` with any scalar (`P⁻¹` stays `f64`).
+    #[inline]
+    pub fn residual<T: Real>(&self, x: &SE3<T>, p: &Vector3<T>) -> Vector3<T> {
+        let y = self.inv_offset.transform_lifted(&x.inverse_transform(p));
+        let z = &self.measurement;
+        Vector3::new(y.x - z.x, y.y - z.y, y.z - z.z)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3PointXYZ::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (x, p): (&VertexSE3, &VertexPointXYZ),
+    ) -> (Vector3<f64>, SMatrix<f64, 3, 9>) {
+        jacobian2::<_, _, 3, 6, 3, 9>(x, p, |x, p| self.residual(x, p))
+    }
 }
 
 impl Edge<3, 9> for EdgeSE3PointXYZ {
@@ -222,7 +278,7 @@ impl Edge<3, 9> for EdgeSE3PointXYZ {
         &self.information
     }
     fn error(&self, (x, p): (&VertexSE3, &VertexPointXYZ)) -> Vector3<f64> {
-        self.inv_offset.transform(&x.0.inverse_transform(&p.0)) - self.measurement
+        self.residual(x.as_lifted(), p.as_lifted())
     }
     fn linearize(
         &self,
@@ -269,6 +325,23 @@ impl EdgePointXYZ {
             information,
         }
     }
+
+    /// The error `(pⱼ − pᵢ) − z` with any scalar.
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &Vector3<T>, b: &Vector3<T>) -> Vector3<T> {
+        let d = b - a;
+        let z = &self.measurement;
+        Vector3::new(d.x - z.x, d.y - z.y, d.z - z.z)
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgePointXYZ::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (a, b): (&VertexPointXYZ, &VertexPointXYZ),
+    ) -> (Vector3<f64>, SMatrix<f64, 3, 6>) {
+        jacobian2::<_, _, 3, 3, 3, 6>(a, b, |a, b| self.residual(a, b))
+    }
 }
 
 impl Edge<3, 6> for EdgePointXYZ {
@@ -280,7 +353,7 @@ impl Edge<3, 6> for EdgePointXYZ {
         &self.information
     }
     fn error(&self, (a, b): (&VertexPointXYZ, &VertexPointXYZ)) -> Vector3<f64> {
-        b.0 - a.0 - self.measurement
+        self.residual(a.as_lifted(), b.as_lifted())
     }
     fn linearize(
         &self,

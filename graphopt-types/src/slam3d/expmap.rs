@@ -7,33 +7,91 @@
 //! `EdgeSE3Expmap::read` sets the measurement to `SE3Quat(file).inverse()`. The I/O of this crate
 //! does the same inversions, so files are exchanged with g2o unchanged.
 
-use graphopt_core::{Edge, Vertex, VertexId};
-use nalgebra::{Isometry3, Matrix6, SMatrix, UnitQuaternion, Vector6};
+use graphopt_core::autodiff::jacobian2;
+use graphopt_core::{AutoDiffVertex, Edge, Jet, Lift, Real, Vertex, VertexId};
+use nalgebra::{Isometry3, Matrix6, SMatrix, Vector3, Vector4, Vector6};
 
+use super::vertices::{jet3, lift_se3};
 use crate::manifold::Manifold;
-use crate::se3::{left_jacobian_inv, SE3};
+use crate::se3::{
+    left_jacobian_inv, quat, quat_coords, quat_mul, quat_normalize, quat_rotate, SE3,
+};
 
 /// A 3D pose with the exponential chart, g2o's `VertexSE3Expmap` (tag `VERTEX_SE3:EXPMAP`).
 ///
 /// The estimate is the world-to-camera transform. Update (left): `T ⊞ ξ = exp(ξ) · T` with
 /// `ξ = [ω; υ]`, rotation then translation ([`SE3::exp`]). `⊟`: `T ⊟ T₀ = log(T · T₀⁻¹)`.
 /// The rotation is re-normalized after every update.
+///
+/// Autodiff: lifts to [`SE3<T>`](SE3); the seeded lift is the first-order expansion
+/// `exp(ε) T ≈ (q + ½(0, ω) ⊗ q, t + ω × t + υ)`, set lane by lane.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct VertexSE3Expmap(pub SE3);
+
+/// `T ← exp(ξ) · T`, re-normalized, with any scalar.
+#[inline]
+fn se3_expmap_oplus<T: Real>(x: &mut SE3<T>, d: &[T]) {
+    let xi = Vector6::new(d[0], d[1], d[2], d[3], d[4], d[5]);
+    let e = SE3::exp(&xi);
+    *x = SE3::new(
+        quat_rotate(e.rotation(), &x.translation()) + e.translation(),
+        quat_normalize(quat_coords(&quat_mul(e.rotation(), x.rotation()))),
+    );
+}
 
 impl Vertex for VertexSE3Expmap {
     const DIM: usize = 6;
     fn oplus(&mut self, d: &[f64]) {
-        let xi = Vector6::from_column_slice(d);
-        let mut next = (SE3::exp(&xi) * self.0).0;
-        next.rotation = UnitQuaternion::new_normalize(next.rotation.into_inner());
-        self.0 = SE3(next);
+        se3_expmap_oplus(&mut self.0, d);
+    }
+}
+
+impl Lift for VertexSE3Expmap {
+    type Lifted<T: Real> = SE3<T>;
+    #[inline(always)]
+    fn lift<T: Real>(&self) -> SE3<T> {
+        lift_se3(&self.0)
+    }
+}
+
+impl AutoDiffVertex for VertexSE3Expmap {
+    #[inline(always)]
+    fn as_lifted(&self) -> &SE3 {
+        &self.0
+    }
+    #[inline]
+    fn oplus_lifted<T: Real>(x: &mut SE3<T>, delta: &[T]) {
+        se3_expmap_oplus(x, delta);
+    }
+    /// `t + ω × t + υ`: lanes of `t` are `−[t]×` (rotation) and `I` (translation);
+    /// `(½ω, 1) ⊗ (v, w)`: lanes of `v` are `½(w I − [v]×)`, of `w` are `−½vᵀ`.
+    #[inline(always)]
+    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> SE3<Jet<N>> {
+        let t = self.0.translation();
+        let q = quat_coords(self.0.rotation());
+        let (vx, vy, vz, w) = (q[0] * 0.5, q[1] * 0.5, q[2] * 0.5, q[3] * 0.5);
+        let mut tj = Vector3::new(
+            jet3(t.x, o, [0.0, t.z, -t.y]),
+            jet3(t.y, o, [-t.z, 0.0, t.x]),
+            jet3(t.z, o, [t.y, -t.x, 0.0]),
+        );
+        for c in 0..3 {
+            tj[c].eps[o + 3 + c] = 1.0;
+        }
+        let qj = Vector4::new(
+            jet3(q[0], o, [w, vz, -vy]),
+            jet3(q[1], o, [-vz, w, vx]),
+            jet3(q[2], o, [vy, -vx, w]),
+            jet3(q[3], o, [-vx, -vy, -vz]),
+        );
+        SE3::new(tj, quat(qj))
     }
 }
 
 impl Manifold for VertexSE3Expmap {
-    fn ominus(&self, base: &Self) -> Vec<f64> {
-        (self.0 * base.0.inverse()).log().as_slice().to_vec()
+    type Tangent = [f64; 6];
+    fn ominus(&self, base: &Self) -> [f64; 6] {
+        self.0.compose(&base.0.inverse()).log().into()
     }
 }
 
@@ -86,6 +144,21 @@ impl EdgeSE3Expmap {
             information,
         }
     }
+
+    /// The error `log(Tⱼ⁻¹ · C · Tᵢ)` with any scalar (`C` stays `f64`).
+    #[inline]
+    pub fn residual<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> Vector6<T> {
+        b.inverse_compose(&self.measurement.compose_lifted(a)).log()
+    }
+
+    /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3Expmap::residual`].
+    #[inline]
+    pub fn linearize_autodiff(
+        &self,
+        (a, b): (&VertexSE3Expmap, &VertexSE3Expmap),
+    ) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
+        jacobian2::<_, _, 6, 6, 6, 12>(a, b, |a, b| self.residual(a, b))
+    }
 }
 
 impl Edge<6, 12> for EdgeSE3Expmap {
@@ -97,7 +170,7 @@ impl Edge<6, 12> for EdgeSE3Expmap {
         &self.information
     }
     fn error(&self, (a, b): (&VertexSE3Expmap, &VertexSE3Expmap)) -> Vector6<f64> {
-        (b.0.inverse() * self.measurement * a.0).log()
+        self.residual(a.as_lifted(), b.as_lifted())
     }
     fn linearize(
         &self,
@@ -105,7 +178,7 @@ impl Edge<6, 12> for EdgeSE3Expmap {
     ) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
         let inv_j = b.0.inverse();
         let inv_j_c = inv_j * self.measurement;
-        let e = (inv_j_c * a.0).log();
+        let e = self.residual(&a.0, &b.0);
         let jinv = left_jacobian_inv(&e);
         let mut jac = SMatrix::<f64, 6, 12>::zeros();
         jac.fixed_view_mut::<6, 6>(0, 0)
