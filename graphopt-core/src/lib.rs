@@ -33,7 +33,7 @@ pub mod structure;
 pub mod system;
 pub mod vertex;
 
-pub use algorithm::{Algorithm, AlgorithmKind};
+pub use algorithm::{Algorithm, AlgorithmKind, LmSchedule};
 pub use autodiff::{AutoDiffVertex, Lift, Measured, Real};
 pub use dual::Jet;
 pub use edge::{numeric_jacobian, numeric_jacobian_with, Edge, NUMERIC_STEP};

@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use crate::algorithm::{inf_norm, Algorithm, AlgorithmKind};
+use crate::algorithm::{inf_norm, Algorithm, AlgorithmKind, LmSchedule};
 use crate::error::OptimizeError;
 use crate::graph::Graph;
 use crate::solver::{LinearSolver, SolverKind};
@@ -14,11 +14,13 @@ use crate::AnyVertexId;
 pub enum StopReason {
     /// The iteration limit was reached.
     MaxIterations,
-    /// The relative decrease of chi2 fell below the tolerance.
+    /// The function tolerance: an accepted step changed chi2 by less than
+    /// [`Options::relative_tolerance`] of it (or chi2 is zero).
     Converged,
-    /// The gradient `b` is (numerically) zero.
+    /// The gradient tolerance: `‖b‖∞` fell below [`Options::gradient_tolerance`].
     SmallGradient,
-    /// The step is (numerically) zero.
+    /// The parameter tolerance: an accepted step had `‖Δx‖∞` below
+    /// [`Options::step_tolerance`].
     SmallStep,
     /// No step reducing chi2 could be found (LM: damping exhausted; dogleg: radius collapsed).
     NoDecrease,
@@ -57,13 +59,24 @@ pub struct Options {
     pub solver: SolverKind,
     /// Precision of the sparse Cholesky's supernodal factorization.
     pub precision: crate::solver::Precision,
+    /// Levenberg-Marquardt's damping schedule (used when `algorithm` is LM).
+    pub lm_schedule: LmSchedule,
     /// Iteration limit.
     pub max_iterations: usize,
-    /// Stop when an accepted step decreases chi2 by less than this fraction.
+    /// The function tolerance (Ceres' `function_tolerance`, GTSAM's `relativeErrorTol`): stop
+    /// ([`StopReason::Converged`]) when an accepted step changes chi2 by less than this
+    /// fraction, `|χ²ₖ₋₁ − χ²ₖ| < tol · χ²ₖ₋₁`. The default is chosen so that the final chi2 is
+    /// within `1e-6` relative of the strict optimum on every shared dataset and simulated world
+    /// (README: *Stopping rules*).
+    #[doc(alias = "function_tolerance")]
     pub relative_tolerance: f64,
-    /// Stop when `‖b‖∞` is below this.
+    /// The gradient tolerance (Ceres' `gradient_tolerance`): stop
+    /// ([`StopReason::SmallGradient`]) when `‖b‖∞ < tol`, `b = Σ Jᵀ Ω e` at the current estimate.
     pub gradient_tolerance: f64,
-    /// Stop when `‖Δx‖∞` is below this.
+    /// The parameter tolerance (Ceres' `parameter_tolerance`, absolute here since estimates
+    /// on manifolds have no norm): stop ([`StopReason::SmallStep`]) when an accepted step has
+    /// `‖Δx‖∞ < tol` in tangent coordinates.
+    #[doc(alias = "parameter_tolerance")]
     pub step_tolerance: f64,
     /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex of the largest
     /// dimension (as g2o's command-line tool does) and report it in the summary.
@@ -79,14 +92,24 @@ impl Default for Options {
             algorithm: AlgorithmKind::LevenbergMarquardt,
             solver: SolverKind::Cholesky,
             precision: crate::solver::Precision::default(),
+            lm_schedule: LmSchedule::default(),
             max_iterations: 100,
-            relative_tolerance: 1e-10,
-            gradient_tolerance: 1e-12,
-            step_tolerance: 1e-14,
+            relative_tolerance: Self::DEFAULT_FUNCTION_TOLERANCE,
+            gradient_tolerance: Self::DEFAULT_GRADIENT_TOLERANCE,
+            step_tolerance: Self::DEFAULT_PARAMETER_TOLERANCE,
             fix_gauge: true,
             free_gauge: false,
         }
     }
+}
+
+impl Options {
+    /// Default of [`Options::relative_tolerance`].
+    pub const DEFAULT_FUNCTION_TOLERANCE: f64 = 1e-7;
+    /// Default of [`Options::gradient_tolerance`] (Ceres' default).
+    pub const DEFAULT_GRADIENT_TOLERANCE: f64 = 1e-10;
+    /// Default of [`Options::step_tolerance`].
+    pub const DEFAULT_PARAMETER_TOLERANCE: f64 = 1e-12;
 }
 
 /// Statistics of one iteration.
@@ -165,7 +188,7 @@ impl Optimizer {
     /// An optimizer with the built-in algorithm and solver named in `options`.
     pub fn new(options: Options) -> Self {
         Self {
-            algorithm: options.algorithm.build(),
+            algorithm: options.algorithm.build_with(options.lm_schedule),
             solver: None,
             options,
             observer: None,
@@ -314,6 +337,7 @@ impl Optimizer {
                 }
             }
         }
+        chi2 = self.algorithm.finish(graph, chi2);
         let times = system.times;
         let solver_details = system.solver().details();
         Ok(Summary {

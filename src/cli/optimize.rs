@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use graphopt_core::{AlgorithmKind, Optimizer, Options, SolverKind, Summary};
+use graphopt_types::init::{Guess, StartReport};
 use graphopt_types::io::g2o::G2oGraph;
 use graphopt_types::io::write_atomic;
 use graphopt_types::sim::world2d::{World2d, World2dConfig};
@@ -45,22 +46,38 @@ pub struct Args {
     /// Write statistics (chi2 per iteration, timings) as JSON here.
     #[arg(long)]
     stats: Option<PathBuf>,
-    /// Stop when an accepted step decreases chi2 by less than this fraction.
-    #[arg(long, default_value_t = 1e-10)]
-    rel_tol: f64,
+    /// Levenberg-Marquardt's damping schedule: nielsen, ceres, ceres-nonmonotonic, gtsam or
+    /// undamped-first (see the README's table). Default: the library's.
+    #[arg(long, value_name = "SCHEDULE")]
+    lm_schedule: Option<graphopt_core::LmSchedule>,
+    /// Function tolerance (Ceres' function_tolerance): stop ("converged") when an accepted step
+    /// changes chi2 by less than this fraction of it. Default: the library's.
+    #[arg(long = "function-tolerance", visible_aliases = ["tolerance", "rel-tol"], value_name = "X")]
+    function_tolerance: Option<f64>,
+    /// Gradient tolerance: stop ("small_gradient") when the largest gradient entry is below
+    /// this. Default: the library's.
+    #[arg(long, value_name = "X")]
+    gradient_tolerance: Option<f64>,
+    /// Parameter tolerance: stop ("small_step") when an accepted step's largest entry (in
+    /// tangent coordinates) is below this. Default: the library's.
+    #[arg(long, value_name = "X")]
+    parameter_tolerance: Option<f64>,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
     /// Also draw the graph before and after optimizing, as an SVG picture (see `graphopt plot`).
     #[arg(long, value_name = "SVG")]
     plot: Option<PathBuf>,
-    /// Compute an initial guess before optimizing: `global` (rotation-first: orientations, then
-    /// positions, each by a linear least-squares solve) or `spanning-tree` (compose measurements
-    /// along a shortest-path tree from the fixed poses, as g2o's -guess). `--guess` alone means
-    /// `global`; write it after the input file, or as `--guess=KIND`. Also reads edges-only
-    /// files: vertices that no line defines are created at the origin.
-    #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "global")]
-    guess: Option<graphopt_types::init::Guess>,
+    /// Initial estimate: `auto` (the default for pose graphs) computes the global
+    /// initialization and starts from whichever of it and the file's estimate has the lower
+    /// chi2; `none` keeps the file's estimate; `global` (rotation-first: orientations, then
+    /// positions, each by a linear least-squares solve) and `spanning-tree` (compose
+    /// measurements along a shortest-path tree from the fixed poses, as g2o's -guess) always
+    /// start from that guess. `--guess` alone means `global`; write it after the input file, or
+    /// as `--guess=KIND`. With `global` or `spanning-tree`, edges-only files load too: vertices
+    /// that no line defines are created at the origin. The stats JSON says which start was used.
+    #[arg(long, value_name = "KIND", num_args = 0..=1, default_value = "auto", default_missing_value = "global")]
+    guess: graphopt_types::init::Guess,
     /// Robust kernel on every edge: huber, pseudohuber, cauchy, gemanmcclure, welsch, fair,
     /// tukey, saturated or dcs (case-insensitive), e.g. `cauchy:2`. WIDTH is in units of the
     /// whitened error norm √(eᵀΩe) (standard deviations), default 1 as g2o.
@@ -100,9 +117,10 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
     match &args.input {
         Some(path) => {
             let t = Instant::now();
-            let g = match args.guess {
-                Some(_) => read_for_guess(path, args.quiet)?,
-                None => super::progress::read_graph(path)?,
+            let g = if creates_vertices(args.guess) {
+                read_for_guess(path, args.quiet)?
+            } else {
+                super::progress::read_graph(path)?
             };
             if !args.quiet {
                 eprintln!(
@@ -171,9 +189,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             }
         }
     }
-    if let Some(guess) = args.guess {
-        apply_guess(&mut g, guess, &name, args.quiet)?;
-    }
+    let start = apply_guess(&mut g, args.guess, &name, args.quiet)?;
     if let Some(kernel) = &args.robust_kernel {
         // g2o's -nonSequential: edges of two or more vertices whose first two ids differ by
         // other than 1.
@@ -193,22 +209,20 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         algorithm: args.algorithm,
         solver: choose_solver(args, &mut g.graph),
         precision: args.precision,
-        max_iterations: args.max_iterations,
-        relative_tolerance: args.rel_tol,
-        ..Options::default()
+        ..stopping(args)
     };
     // --plot: the initial estimate, kept before optimizing.
     let plot_before = args
         .plot
         .as_ref()
         .map(|_| super::plot::MapView::new(&g, super::plot::Projection::Xy));
-    let summary = optimize_and_report(args, options, &mut g.graph, &name)?;
+    let summary = optimize_and_report(args, options, &mut g.graph, &name, Some(&start))?;
     let marginals = marginals_json(&g, &args.marginals, &name)?;
     if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
         let text = serde_json::to_string_pretty(m).expect("json");
         println!("marginal covariances: {text}");
     }
-    write_stats(args, &g.graph, &summary, marginals)?;
+    write_stats(args, &g.graph, &summary, Some(&start), marginals)?;
     if let Some(path) = &args.output {
         write_output(&g, path, args.quiet)?;
     }
@@ -220,6 +234,19 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// The library's defaults with the step schedule and stopping rules given on the command line.
+fn stopping(args: &Args) -> Options {
+    let d = Options::default();
+    Options {
+        max_iterations: args.max_iterations,
+        lm_schedule: args.lm_schedule.unwrap_or(d.lm_schedule),
+        relative_tolerance: args.function_tolerance.unwrap_or(d.relative_tolerance),
+        gradient_tolerance: args.gradient_tolerance.unwrap_or(d.gradient_tolerance),
+        step_tolerance: args.parameter_tolerance.unwrap_or(d.step_tolerance),
+        ..d
+    }
 }
 
 /// The solver for a g2o graph: `--solver`, else the Schur complement for bundle adjustment
@@ -273,6 +300,7 @@ fn optimize_and_report(
     options: Options,
     graph: &mut graphopt_core::Graph,
     name: &str,
+    start: Option<&StartReport>,
 ) -> Result<Summary, Failure> {
     let quiet = args.quiet;
     let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
@@ -287,9 +315,11 @@ fn optimize_and_report(
             );
         }
     });
-    let summary = optimizer
+    let mut summary = optimizer
         .optimize(graph)
         .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
+    // The time to converge includes computing the start.
+    summary.seconds += start.map_or(0.0, |s| s.seconds);
     if !args.quiet {
         println!(
             "{}: {} after {} iterations: chi2 {:.6} -> {:.6} in {:.3} s ({} unknowns, {} + {})",
@@ -347,10 +377,11 @@ fn write_stats(
     args: &Args,
     graph: &graphopt_core::Graph,
     summary: &Summary,
+    start: Option<&StartReport>,
     marginals: Option<serde_json::Value>,
 ) -> Result<(), Failure> {
     if let Some(path) = &args.stats {
-        let mut json = stats_json(graph, summary);
+        let mut json = stats_json(graph, summary, start);
         if let Some(m) = marginals {
             json["marginals"] = m;
         }
@@ -399,16 +430,14 @@ fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
         algorithm: args.algorithm,
         solver: args.solver.unwrap_or(SolverKind::Schur),
         precision: args.precision,
-        max_iterations: args.max_iterations,
-        relative_tolerance: args.rel_tol,
         // BAL has no gauge-fixing convention: the scene floats, as in Ceres and GTSAM; LM's
         // damping handles the 7 free directions.
         fix_gauge: false,
         free_gauge: true,
-        ..Options::default()
+        ..stopping(args)
     };
-    let summary = optimize_and_report(args, options, &mut p.graph, &name)?;
-    write_stats(args, &p.graph, &summary, None)?;
+    let summary = optimize_and_report(args, options, &mut p.graph, &name, None)?;
+    write_stats(args, &p.graph, &summary, None, None)?;
     if let Some(out) = &args.output {
         p.write(out).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
         if !args.quiet {
@@ -433,25 +462,39 @@ fn read_for_guess(path: &Path, quiet: bool) -> Result<G2oGraph, Failure> {
     Ok(g)
 }
 
-/// `--guess`: replaces the estimates by the chosen initial guess (after the gauge is fixed).
+/// Whether `guess` reads edges-only files (creating the vertices no line defines): the explicit
+/// guesses do, as they place every vertex; `auto` and `none` read strictly.
+fn creates_vertices(guess: Guess) -> bool {
+    matches!(guess, Guess::Global | Guess::SpanningTree)
+}
+
+/// `--guess`: chooses the starting estimate (after the gauge is fixed), see
+/// [`graphopt_types::init::start`].
 fn apply_guess(
     g: &mut G2oGraph,
-    guess: graphopt_types::init::Guess,
+    guess: Guess,
     name: &str,
     quiet: bool,
-) -> Result<(), Failure> {
-    let t = Instant::now();
-    let before = g.graph.chi2();
-    let set = graphopt_types::init::initialize(&mut g.graph, guess)
+) -> Result<StartReport, Failure> {
+    let r = graphopt_types::init::start(&mut g.graph, guess)
         .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
     if !quiet {
-        eprintln!(
-            "initial guess ({guess}): {set} vertices set, chi2 {before:.6} -> {:.6} in {:.3} s",
-            g.graph.chi2(),
-            t.elapsed().as_secs_f64()
-        );
+        if let Some(e) = &r.failure {
+            eprintln!("note: {e}; starting from the file's estimate");
+        }
+        match (guess, r.guess_chi2) {
+            (Guess::Global | Guess::SpanningTree, _) => eprintln!(
+                "initial guess ({guess}): {} vertices set, chi2 {:.6} -> {:.6} in {:.3} s",
+                r.vertices_set, r.file_chi2, r.start_chi2, r.seconds
+            ),
+            (Guess::Auto, Some(chi2)) => eprintln!(
+                "start: {} (file chi2 {:.6}, global initialization {chi2:.6}, {:.3} s)",
+                r.start, r.file_chi2, r.seconds
+            ),
+            _ => {}
+        }
     }
-    Ok(())
+    Ok(r)
 }
 
 fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
@@ -466,8 +509,22 @@ fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
 }
 
 /// The stats JSON read by `../shared/bench/py/run_graphopt.py`: keep these field names.
-fn stats_json(graph: &graphopt_core::Graph, s: &Summary) -> serde_json::Value {
+/// `initial_chi2` is the chi2 the iterations started from (after any guess, so equal to
+/// `start_chi2`); `file_chi2` is the file's; `seconds` includes `start_seconds`.
+fn stats_json(
+    graph: &graphopt_core::Graph,
+    s: &Summary,
+    start: Option<&StartReport>,
+) -> serde_json::Value {
+    let (kind, file_chi2, start_chi2, start_seconds) = match start {
+        Some(r) => (r.start.as_str(), r.file_chi2, r.start_chi2, r.seconds),
+        None => ("file", s.initial_chi2, s.initial_chi2, 0.0),
+    };
     serde_json::json!({
+        "start": kind,
+        "start_chi2": start_chi2,
+        "file_chi2": file_chi2,
+        "start_seconds": start_seconds,
         "vertices": graph.num_vertices(),
         "edges": graph.num_edges(),
         "initial_chi2": s.initial_chi2,

@@ -10,7 +10,7 @@ mod levenberg;
 
 pub use dogleg::Dogleg;
 pub use gauss_newton::GaussNewton;
-pub use levenberg::{Damping, LevenbergMarquardt};
+pub use levenberg::{Damping, LevenbergMarquardt, LmSchedule};
 
 use crate::error::OptimizeError;
 use crate::graph::Graph;
@@ -45,6 +45,13 @@ pub trait Algorithm: Send {
         system: &mut System,
         chi2: f64,
     ) -> Result<StepOutcome, OptimizeError>;
+    /// Called once when the optimization stops, with the objective at the graph's estimate;
+    /// returns the objective at the estimate it leaves (a policy that accepted non-monotonic
+    /// steps restores the best one it saw). The default leaves the estimate as it is.
+    fn finish(&mut self, graph: &mut Graph, chi2: f64) -> f64 {
+        let _ = graph;
+        chi2
+    }
 }
 
 /// The built-in algorithms, by name (what the CLI's `--algorithm` takes).
@@ -61,9 +68,14 @@ pub enum AlgorithmKind {
 impl AlgorithmKind {
     /// A new algorithm of this kind with default settings.
     pub fn build(self) -> Box<dyn Algorithm> {
+        self.build_with(LmSchedule::default())
+    }
+
+    /// A new algorithm of this kind; Levenberg-Marquardt follows `schedule`.
+    pub fn build_with(self, schedule: LmSchedule) -> Box<dyn Algorithm> {
         match self {
             Self::GaussNewton => Box::new(GaussNewton::default()),
-            Self::LevenbergMarquardt => Box::new(LevenbergMarquardt::default()),
+            Self::LevenbergMarquardt => Box::new(LevenbergMarquardt::with_schedule(schedule)),
             Self::Dogleg => Box::new(Dogleg::default()),
         }
     }

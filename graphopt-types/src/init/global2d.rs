@@ -105,7 +105,7 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
             w: Matrix1::new(w),
         });
     }
-    let theta: Vec<f64> = solve(&angle_known, &relations)?
+    let theta: Vec<f64> = solve(&angle_known, &relations, &mut None)?
         .iter()
         .map(|x| x[0])
         .collect();
@@ -152,7 +152,7 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
         }
     }
     // Vertices outside the tree take no part: they are "known" and in no relation.
-    let positions = solve(&pos_known, &relations)?;
+    let positions = solve(&pos_known, &relations, &mut None)?;
 
     let mut set = 0;
     for &v in &t.order {

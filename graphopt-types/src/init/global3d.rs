@@ -4,6 +4,9 @@
 //! 1. **Rotations.** Each edge `(i, j)` measuring `Z = Xᵢ⁻¹ Xⱼ` says `Rⱼ = Rᵢ R_z`. Relaxing
 //!    `Rᵢ ∈ SO(3)` to any 3×3 matrix (9 unknowns per pose) makes
 //!    `min Σ wᵢⱼ ‖Rⱼ − Rᵢ R_z‖²_F` linear: row `k` of `Rⱼ` is `R_zᵀ` times row `k` of `Rᵢ`.
+//!    With an isotropic weight the three rows are three independent problems with the same
+//!    matrix: one factorization of a 3×3-block system (an eighth of the optimizer's 6×6-block
+//!    one) and three solves, instead of a 9×9-block system.
 //!    The weight is `wᵢⱼ = trace(Ω_qq) / 12`: the error's rotational part is a quaternion vector
 //!    (half the angle), so `Ω_qq / 4` is the information of the angle, per axis. The fixed poses
 //!    keep their rotation. Each solution is projected to the nearest rotation by SVD:
@@ -13,11 +16,12 @@
 //!    `min Σ (tⱼ − tᵢ − Rᵢ t_z)ᵀ Wᵢⱼ (…)`, `Wᵢⱼ = Rᵢ R_z Ω_tt R_zᵀ Rᵢᵀ`; a landmark seen through a
 //!    sensor offset `P` gives `p − tᵢ = Rᵢ (P z)` with `W = Rᵢ P_R Ω P_Rᵀ Rᵢᵀ`.
 //!
-//! Both are sparse linear least-squares problems solved by the faer sparse Cholesky.
+//! Both are sparse linear least-squares problems sharing one AMD ordering and symbolic analysis
+//! (the unknowns are the same), factored by the sparse Cholesky the optimizer uses.
 //! Vertices that the tree from the fixed poses does not reach keep their estimate.
 
 use graphopt_core::Graph;
-use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::linear::{solve, Relation};
 use super::spanning_tree::{tree, Families};
@@ -25,13 +29,8 @@ use super::InitError;
 use crate::se3::SE3;
 use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
 
-fn rows(r: &Matrix3<f64>) -> SVector<f64, 9> {
-    SVector::<f64, 9>::from_iterator((0..3).flat_map(|k| (0..3).map(move |c| r[(k, c)])))
-}
-
-/// The rotation nearest (in the Frobenius norm) to the 3×3 matrix with the given rows.
-fn project(x: &SVector<f64, 9>) -> Matrix3<f64> {
-    let m = Matrix3::from_fn(|k, c| x[3 * k + c]);
+/// The rotation nearest (in the Frobenius norm) to `m`.
+fn project(m: &Matrix3<f64>) -> Matrix3<f64> {
     let svd = m.svd(true, true);
     let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v_t requested"));
     let d = (u * v_t).determinant().signum();
@@ -73,11 +72,13 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
     };
 
     // 1. Relaxed rotations, then projection to SO(3).
-    let rot_known: Vec<Option<SVector<f64, 9>>> = (0..n)
+    // The unknown of pose v is Rᵥᵀ: its columns are the rows of Rᵥ, and `Rⱼ = Rᵢ R_z` reads
+    // `Rⱼᵀ = R_zᵀ Rᵢᵀ`, three right-hand sides sharing one 3×3-block system.
+    let rot_known: Vec<Option<Matrix3<f64>>> = (0..n)
         .map(|v| match (known[v], pose(graph, v)) {
             (false, Some(_)) => None,
-            (_, Some(x)) => Some(rows(&x.rotation_matrix())),
-            (_, None) => Some(SVector::zeros()),
+            (_, Some(x)) => Some(x.rotation_matrix().transpose()),
+            (_, None) => Some(Matrix3::zeros()),
         })
         .collect();
     let mut relations = Vec::new();
@@ -92,24 +93,20 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
         } else {
             e.information.trace() * 1e-6
         };
-        let zt = e.measurement.rotation_matrix().transpose();
-        let mut a = SMatrix::<f64, 9, 9>::zeros();
-        for k in 0..3 {
-            a.fixed_view_mut::<3, 3>(3 * k, 3 * k).copy_from(&zt);
-        }
         relations.push(Relation {
             i,
             j,
-            a,
-            c: SVector::zeros(),
-            w: SMatrix::<f64, 9, 9>::from_diagonal_element(w),
+            a: e.measurement.rotation_matrix().transpose(),
+            c: Matrix3::zeros(),
+            w: Matrix3::from_diagonal_element(w),
         });
     }
-    let relaxed = solve(&rot_known, &relations)?;
+    let mut prepared = None;
+    let relaxed = solve(&rot_known, &relations, &mut prepared)?;
     let rotation: Vec<Matrix3<f64>> = (0..n)
         .map(|v| match (known[v], pose(graph, v)) {
             (true, Some(x)) => x.rotation_matrix(),
-            (false, Some(_)) => project(&relaxed[v]),
+            (false, Some(_)) => project(&relaxed[v].transpose()),
             _ => Matrix3::identity(),
         })
         .collect();
@@ -156,7 +153,7 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
             });
         }
     }
-    let positions = solve(&pos_known, &relations)?;
+    let positions = solve(&pos_known, &relations, &mut prepared)?;
 
     let mut set = 0;
     for v in 0..n {

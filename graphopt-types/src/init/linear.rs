@@ -7,13 +7,15 @@
 //! `c' = c − Σ_known J x_known`. `H` has the graph's block pattern ([`BlockPattern`]), and is
 //! solved by [`SparseCholesky`] through the [`LinearSolver`] trait.
 
+use graphopt_core::solver::ordering::amd_order;
 use graphopt_core::{BlockPattern, LinearSolver, SparseCholesky};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use super::InitError;
 
-/// One relation `x_j − A x_i − c ≈ 0` with weight `W`.
-pub(crate) struct Relation<const N: usize> {
+/// One relation `x_j − A x_i − c ≈ 0` with weight `W`, for `K` right-hand sides at once (the
+/// columns of `c` and of the unknowns share `A` and `W`, hence one factorization).
+pub(crate) struct Relation<const N: usize, const K: usize> {
     /// Node `i` (multiplied by `A`).
     pub i: usize,
     /// Node `j`.
@@ -21,43 +23,107 @@ pub(crate) struct Relation<const N: usize> {
     /// `A`.
     pub a: SMatrix<f64, N, N>,
     /// `c`.
-    pub c: SVector<f64, N>,
+    pub c: SMatrix<f64, N, K>,
     /// `W`.
     pub w: SMatrix<f64, N, N>,
 }
 
+/// The unknowns numbered in a fill-reducing order, their pattern and its symbolic analysis:
+/// computed by the first [`solve`] and reused by the next ones over the same unknowns and
+/// block size (3D: the rotations and the translations of the poses).
+pub(crate) struct Prepared {
+    unknown: Vec<bool>,
+    dim: usize,
+    block: Vec<usize>,
+    pattern: BlockPattern,
+    solver: SparseCholesky,
+}
+
+impl Prepared {
+    /// Numbers the unknowns by AMD (one run on their graph: the factorizations here are a
+    /// fraction of an optimizer iteration, so restarts would not pay off) and analyzes the
+    /// pattern, already ordered, so that the block factorization applies when `L` is sparse.
+    fn new<const N: usize, const K: usize>(
+        unknown: Vec<bool>,
+        relations: &[Relation<N, K>],
+    ) -> Result<Self, InitError> {
+        let mut first = vec![usize::MAX; unknown.len()];
+        let mut nb = 0;
+        for (v, &u) in unknown.iter().enumerate() {
+            if u {
+                first[v] = nb;
+                nb += 1;
+            }
+        }
+        let pairs: Vec<(usize, usize)> = relations
+            .iter()
+            .filter_map(|r| {
+                let (bi, bj) = (first[r.i], first[r.j]);
+                (bi != usize::MAX && bj != usize::MAX && bi != bj).then_some((bi, bj))
+            })
+            .collect();
+        let adjacency = |map: &dyn Fn(usize) -> usize| {
+            let mut adj: Vec<Vec<usize>> = vec![Vec::new(); nb];
+            for &(a, b) in &pairs {
+                let (a, b) = (map(a), map(b));
+                adj[a.max(b)].push(a.min(b));
+            }
+            adj
+        };
+        let graph = BlockPattern::from_block_adjacency(vec![1; nb], adjacency(&|b| b))?;
+        let order = amd_order(&graph)?;
+        let mut position = vec![0; nb];
+        for (new, &old) in order.iter().enumerate() {
+            position[old] = new;
+        }
+        let block = first
+            .iter()
+            .map(|&b| if b == usize::MAX { b } else { position[b] })
+            .collect();
+        let mut pattern =
+            BlockPattern::from_block_adjacency(vec![N; nb], adjacency(&|b| position[b]))?;
+        pattern.ordered = true;
+        pattern.orderings_tried = 1;
+        let mut solver = SparseCholesky::default();
+        solver.analyze(&pattern)?;
+        Ok(Self {
+            unknown,
+            dim: N,
+            block,
+            pattern,
+            solver,
+        })
+    }
+}
+
 /// Solves the weighted linear least-squares problem over `known.len()` nodes: `known[v]` is
 /// the fixed value of node `v`, or `None` for an unknown. Returns every node's value (known
-/// ones unchanged). Fails if the unknowns are not determined (a singular `H`).
-pub(crate) fn solve<const N: usize>(
-    known: &[Option<SVector<f64, N>>],
-    relations: &[Relation<N>],
-) -> Result<Vec<SVector<f64, N>>, InitError> {
-    let mut block = vec![usize::MAX; known.len()];
-    let mut nb = 0;
-    for (v, k) in known.iter().enumerate() {
-        if k.is_none() {
-            block[v] = nb;
-            nb += 1;
-        }
-    }
-    let mut out: Vec<SVector<f64, N>> = known
+/// ones unchanged). Fails if the unknowns are not determined (a singular `H`). `prepared`
+/// keeps the ordering and analysis for the next solve over the same unknowns.
+pub(crate) fn solve<const N: usize, const K: usize>(
+    known: &[Option<SMatrix<f64, N, K>>],
+    relations: &[Relation<N, K>],
+    prepared: &mut Option<Prepared>,
+) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
+    let mut out: Vec<SMatrix<f64, N, K>> = known
         .iter()
-        .map(|k| k.unwrap_or_else(SVector::zeros))
+        .map(|k| k.unwrap_or_else(SMatrix::zeros))
         .collect();
-    if nb == 0 {
+    let unknown: Vec<bool> = known.iter().map(Option::is_none).collect();
+    if !unknown.iter().any(|&u| u) {
         return Ok(out);
     }
-    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); nb];
-    for r in relations {
-        let (bi, bj) = (block[r.i], block[r.j]);
-        if bi != usize::MAX && bj != usize::MAX && bi != bj {
-            adj[bi.max(bj)].push(bi.min(bj));
-        }
+    if !prepared
+        .as_ref()
+        .is_some_and(|p| p.dim == N && p.unknown == unknown)
+    {
+        *prepared = Some(Prepared::new(unknown, relations)?);
     }
-    let pattern = BlockPattern::from_block_adjacency(vec![N; nb], adj)?;
+    let p = prepared.as_mut().expect("prepared above");
+    let (pattern, block) = (&p.pattern, &p.block);
     let mut values = vec![0.0; pattern.nnz()];
-    let mut rhs = vec![0.0; pattern.dim()];
+    let dim = pattern.dim();
+    let mut rhs = vec![0.0; dim * K];
     let identity = SMatrix::<f64, N, N>::identity();
     for r in relations {
         let ji = -r.a;
@@ -78,24 +144,26 @@ pub(crate) fn solve<const N: usize>(
             }
             let jtw = ja.transpose() * r.w;
             let g = jtw * c;
-            for k in 0..N {
-                rhs[ba * N + k] += g[k];
+            for col in 0..K {
+                for k in 0..N {
+                    rhs[col * dim + ba * N + k] += g[(k, col)];
+                }
             }
             for &(bb, jb) in &terms {
                 if bb == usize::MAX || bb < ba {
                     continue;
                 }
-                add_block(&pattern, &mut values, ba, bb, &(jtw * jb));
+                add_block(pattern, &mut values, ba, bb, &(jtw * jb));
             }
         }
     }
-    let mut solver = SparseCholesky::default();
-    solver.analyze(&pattern)?;
-    solver.factor(&pattern, &values)?;
-    solver.solve(&mut rhs)?;
+    p.solver.factor(pattern, &values)?;
+    for col in rhs.chunks_mut(dim) {
+        p.solver.solve(col)?;
+    }
     for (v, &b) in block.iter().enumerate() {
         if b != usize::MAX {
-            out[v] = SVector::from_column_slice(&rhs[b * N..(b + 1) * N]);
+            out[v] = SMatrix::from_fn(|k, col| rhs[col * dim + b * N + k]);
         }
     }
     Ok(out)

@@ -30,20 +30,29 @@ pub use global3d::global_3d;
 pub use spanning_tree::spanning_tree;
 
 /// Which initial guess to compute.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Guess {
     /// Compose measurements along a shortest-path spanning tree ([`spanning_tree`]).
     SpanningTree,
     /// Rotation-first global initialization ([`global_2d`], [`global_3d`]).
     Global,
+    /// The default: compute the global initialization and start from whichever of it and the
+    /// given estimate has the lower chi2 ([`start`]). A graph without SE2/SE3 poses keeps its
+    /// estimate, and so does one whose global initialization fails.
+    #[default]
+    Auto,
+    /// Keep the given estimate.
+    None,
 }
 
 impl Guess {
-    /// The name the CLI takes: `spanning-tree` or `global`.
+    /// The name the CLI takes: `spanning-tree`, `global`, `auto` or `none`.
     pub fn as_str(self) -> &'static str {
         match self {
             Guess::SpanningTree => "spanning-tree",
             Guess::Global => "global",
+            Guess::Auto => "auto",
+            Guess::None => "none",
         }
     }
 }
@@ -60,9 +69,114 @@ impl std::str::FromStr for Guess {
         match s.to_ascii_lowercase().as_str() {
             "spanning-tree" | "tree" => Ok(Guess::SpanningTree),
             "global" => Ok(Guess::Global),
+            "auto" => Ok(Guess::Auto),
+            "none" | "file" => Ok(Guess::None),
             other => Err(format!(
-                "unknown initial guess '{other}': expected spanning-tree or global"
+                "unknown initial guess '{other}': expected auto, none, spanning-tree or global"
             )),
+        }
+    }
+}
+
+/// Which estimate an optimization started from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// The estimate given (the file's).
+    File,
+    /// The global initialization.
+    Global,
+    /// The spanning-tree guess.
+    SpanningTree,
+}
+
+impl Start {
+    /// A stable name (the stats JSON's `start`): `file`, `global` or `spanning-tree`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Start::File => "file",
+            Start::Global => "global",
+            Start::SpanningTree => "spanning-tree",
+        }
+    }
+}
+
+impl std::fmt::Display for Start {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// What [`start`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartReport {
+    /// The estimate the graph now holds.
+    pub start: Start,
+    /// chi2 of the given estimate.
+    pub file_chi2: f64,
+    /// chi2 of the estimate the graph now holds.
+    pub start_chi2: f64,
+    /// chi2 of the computed guess, when one was computed (also when it was not kept).
+    pub guess_chi2: Option<f64>,
+    /// Vertices whose estimate the kept guess set (0 for [`Start::File`]).
+    pub vertices_set: usize,
+    /// Wall time, in seconds (guess and chi2 evaluations).
+    pub seconds: f64,
+    /// Why [`Guess::Auto`] kept the given estimate although a guess was tried, if it failed.
+    pub failure: Option<String>,
+}
+
+/// Chooses the starting estimate as `guess` says (the default is [`Guess::Auto`]) and leaves
+/// it in `graph`. Explicit [`Guess::Global`] and [`Guess::SpanningTree`] always keep their
+/// result (and report a failure as an error); [`Guess::Auto`] keeps the global initialization
+/// only when its chi2 is lower than the given estimate's, so that starting from it never
+/// starts worse than the file (a lower start has, on every dataset measured in the README,
+/// also ended at a chi2 no higher).
+pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> {
+    let t = std::time::Instant::now();
+    let file_chi2 = graph.chi2();
+    let report = |start, start_chi2, guess_chi2, vertices_set, failure| StartReport {
+        start,
+        file_chi2,
+        start_chi2,
+        guess_chi2,
+        vertices_set,
+        seconds: t.elapsed().as_secs_f64(),
+        failure,
+    };
+    match guess {
+        Guess::None => Ok(report(Start::File, file_chi2, None, 0, None)),
+        Guess::SpanningTree | Guess::Global => {
+            let set = initialize(graph, guess)?;
+            let chi2 = graph.chi2();
+            let start = if guess == Guess::Global {
+                Start::Global
+            } else {
+                Start::SpanningTree
+            };
+            Ok(report(start, chi2, Some(chi2), set, None))
+        }
+        Guess::Auto => {
+            let poses = !graph.vertex_ids_of::<crate::VertexSE2>().is_empty()
+                || !graph.vertex_ids_of::<crate::VertexSE3>().is_empty();
+            if !poses {
+                return Ok(report(Start::File, file_chi2, None, 0, None));
+            }
+            let saved = graph.snapshot();
+            match initialize(graph, Guess::Global) {
+                Ok(set) => {
+                    let chi2 = graph.chi2();
+                    if chi2.is_finite() && chi2 < file_chi2 {
+                        Ok(report(Start::Global, chi2, Some(chi2), set, None))
+                    } else {
+                        graph.restore(&saved);
+                        Ok(report(Start::File, file_chi2, Some(chi2), 0, None))
+                    }
+                }
+                Err(e) => {
+                    graph.restore(&saved);
+                    Ok(report(Start::File, file_chi2, None, 0, Some(e.to_string())))
+                }
+            }
         }
     }
 }
@@ -78,11 +192,13 @@ pub enum InitError {
     Solver(#[from] SolverError),
 }
 
-/// Computes the initial guess `guess` in place; returns the number of vertices whose
-/// estimate was set.
+/// Computes the initial guess `guess` in place, unconditionally ([`Guess::Auto`] is
+/// [`Guess::Global`] here, [`Guess::None`] does nothing; [`start`] chooses); returns the number
+/// of vertices whose estimate was set.
 pub fn initialize(graph: &mut Graph, guess: Guess) -> Result<usize, InitError> {
     match guess {
         Guess::SpanningTree => Ok(spanning_tree(graph)),
-        Guess::Global => Ok(global_2d(graph)? + global_3d(graph)?),
+        Guess::Global | Guess::Auto => Ok(global_2d(graph)? + global_3d(graph)?),
+        Guess::None => Ok(0),
     }
 }
