@@ -6,6 +6,8 @@
 //! - [`se3`], [`slam3d`]: 3D poses (quaternion and exponential charts) and points
 //!   (`VERTEX_SE3:QUAT`, `EDGE_SE3:QUAT`, `VERTEX_TRACKXYZ`, `VERTEX_SE3:EXPMAP`, …);
 //! - [`manifold`]: `⊟`, the inverse of each vertex's `⊞`; [`testing`]: property suites;
+//! - [`sim3`]: similarity transforms (`VERTEX_SIM3:EXPMAP`, `EDGE_SIM3:EXPMAP`), written once
+//!   over the scalar with autodiff Jacobians: the model for adding a type;
 //! - [`sba`]: bundle adjustment (`EDGE_PROJECT_XYZ2UV:EXPMAP`, `EDGE_PROJECT_XYZ2UVU:EXPMAP`,
 //!   `PARAMS_CAMERAPARAMETERS`, and the BAL camera model);
 //! - [`io`]: the g2o text format and BAL files ([`io::bal`]);
@@ -20,6 +22,7 @@ pub mod sba;
 pub mod se2;
 pub mod se3;
 pub mod sim;
+pub mod sim3;
 pub mod slam2d;
 pub mod slam3d;
 pub mod testing;
@@ -32,6 +35,7 @@ pub use sba::{
 };
 pub use se2::SE2;
 pub use se3::SE3;
+pub use sim3::{EdgeSim3, Sim3, VertexSim3Expmap};
 pub use slam2d::{EdgeSE2, EdgeSE2PointXY, EdgeSE2Prior, VertexPointXY, VertexSE2};
 pub use slam3d::{
     EdgePointXYZ, EdgeSE3, EdgeSE3Expmap, EdgeSE3PointXYZ, EdgeSE3Prior, VertexPointXYZ, VertexSE3,
@@ -54,7 +58,9 @@ pub fn register_g2o_tags(tags: &mut Tags) {
         .edge::<EdgePointXYZ, 3, 6>()
         .edge::<EdgeSE3Expmap, 6, 12>()
         .edge::<EdgeProjectXYZ2UV, 2, 9>()
-        .edge::<EdgeProjectXYZ2UVU, 3, 9>();
+        .edge::<EdgeProjectXYZ2UVU, 3, 9>()
+        .vertex::<VertexSim3Expmap>()
+        .edge::<EdgeSim3, 7, 14>();
     slam3d::register_params(tags);
     sba::register_params(tags);
 }

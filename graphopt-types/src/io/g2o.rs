@@ -266,7 +266,8 @@ impl Tags {
             .origin::<crate::VertexPointXY>()
             .origin::<crate::VertexSE3>()
             .origin::<crate::VertexPointXYZ>()
-            .origin::<crate::slam3d::VertexSE3Expmap>();
+            .origin::<crate::slam3d::VertexSE3Expmap>()
+            .origin::<crate::sim3::VertexSim3Expmap>();
         t
     }
 }

@@ -160,6 +160,11 @@ impl<'a> Fields<'a> {
         Some(tok)
     }
 
+    /// The next token without consuming it, if any.
+    pub fn peek_token(&self) -> Option<&'a str> {
+        self.rest.split_whitespace().next()
+    }
+
     /// The next token, or an error naming what was expected.
     pub fn token(&mut self, what: &str) -> Result<&'a str, ParseError> {
         self.next_token()

@@ -3,5 +3,6 @@
 //! Every simulator is deterministic for a given seed.
 
 pub mod ba;
+pub mod sim3;
 pub mod world2d;
 pub mod world3d;

@@ -1,6 +1,7 @@
 //! A user crate that depends on the `graphopt` facade only, as a new user's crate would: it
-//! derives its own vertex and edges, one of them on the built-in `VertexSE2`, and the tests
-//! optimize a small world made of them (`tests/facade.rs`).
+//! derives its own vertex and edges, one of them on the built-in `VertexSE2` (an autodiff
+//! vertex: the error receives its scalar-generic lift, `SE2<T>`), and the tests optimize a
+//! small world made of them (`tests/facade.rs`).
 //!
 //! The derives find the core through the facade (`graphopt::core`) from this crate's
 //! `Cargo.toml`; [`Beacon`] and [`BeaconPrior`] name it explicitly instead, as serde's
@@ -8,7 +9,7 @@
 
 use graphopt::core::nalgebra::{Matrix1, Matrix2, SVector, Vector2};
 use graphopt::core::Real;
-use graphopt::types::VertexSE2;
+use graphopt::types::{VertexSE2, SE2};
 use graphopt::{Edge, Vertex, VertexId};
 
 /// A radio beacon at an unknown position in the plane; `p ⊞ δ = p + δ`.
@@ -24,9 +25,10 @@ fn beacon_oplus<T: Real>(b: &mut Beacon<T>, d: &[T]) {
     b.p.y += d[1];
 }
 
-/// A measured distance from a robot pose (the built-in `VertexSE2`) to a beacon.
+/// A measured distance from a robot pose (the built-in `VertexSE2`) to a beacon,
+/// differentiated automatically.
 #[derive(Clone, Debug, Edge)]
-#[edge(vertices(VertexSE2, Beacon), dim = 1, error = Self::residual, jacobian = "numeric")]
+#[edge(vertices(VertexSE2, Beacon), dim = 1, error = Self::residual)]
 pub struct Range {
     /// `(pose, beacon)`.
     #[edge(ids)]
@@ -40,8 +42,9 @@ pub struct Range {
 }
 
 impl Range {
-    fn residual(&self, x: &VertexSE2, b: &Beacon) -> SVector<f64, 1> {
-        SVector::<f64, 1>::new((b.p - x.0.t).norm() - self.range)
+    fn residual<T: Real>(&self, x: &SE2<T>, b: &Beacon<T>) -> SVector<T, 1> {
+        let d = b.p - x.t;
+        SVector::<T, 1>::new((d.x * d.x + d.y * d.y).sqrt() - self.range)
     }
 }
 
