@@ -22,6 +22,11 @@
 //! imaginary parts by a recurrence in `σ` and `θ²` (no division by `θ`, no square root at
 //! `ω = 0`, so jets keep exact derivatives there), summed until the terms vanish. `log` inverts
 //! `exp` with `W⁻¹ = I/C + y [ω]× + z [ω]×²` in closed form (`[ω]×³ = −θ²[ω]×`).
+//!
+//! The series needs about `e·|σ|` terms (at most 100 are summed: it converges up to
+//! `|σ| ≈ 25`) and, for `σ < 0`, loses about `e^{|σ|}·10⁻¹⁶` of relative accuracy to
+//! cancellation: within 10⁻¹² of the defining integral at `σ = ±8` (tested). The g2o reader
+//! rejects lines whose similarity overflows.
 
 use graphopt_core::{Lift, Real};
 use nalgebra::{SVector, UnitQuaternion, Vector3};
