@@ -25,7 +25,7 @@
 //!
 //! The series needs about `e·|σ|` terms (at most 100 are summed: it converges up to
 //! `|σ| ≈ 25`) and, for `σ < 0`, loses about `e^{|σ|}·10⁻¹⁶` of relative accuracy to
-//! cancellation: within 10⁻¹² of the defining integral at `σ = ±8` (tested). The g2o reader
+//! cancellation: within 10⁻¹² of the defining integral at `σ = −8` and `σ = 6` (tested). The g2o reader
 //! rejects lines whose similarity overflows.
 
 use graphopt_core::{Lift, Real};
