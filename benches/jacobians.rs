@@ -68,35 +68,27 @@ fn bench_edges<A: Vertex, B: Vertex, Ed, const E: usize, const D: usize>(
     );
     let mut group = c.benchmark_group(group_name);
     group.throughput(Throughput::Elements(items.len() as u64));
+    // Every result goes through `black_box` whole: reading one entry would let the compiler
+    // drop the lanes of the jets (or the Jacobian entries) nobody reads.
     group.bench_function("analytic", |b| {
         b.iter(|| {
-            let mut acc = 0.0;
             for (va, vb, e) in &items {
-                let (err, jac) = e.linearize((va, vb));
-                acc += err[0] + jac[(E - 1, D - 1)];
+                black_box(&e.linearize((va, vb)));
             }
-            black_box(acc)
         })
     });
     group.bench_function("autodiff", |b| {
         b.iter(|| {
-            let mut acc = 0.0;
             for (va, vb, e) in &items {
-                let (err, jac) = autodiff(e, (va, vb));
-                acc += err[0] + jac[(E - 1, D - 1)];
+                black_box(&autodiff(e, (va, vb)));
             }
-            black_box(acc)
         })
     });
     group.bench_function("numeric", |b| {
         b.iter(|| {
-            let mut acc = 0.0;
             for (va, vb, e) in &items {
-                let err = e.error((va, vb));
-                let jac = numeric_jacobian(e, (va, vb));
-                acc += err[0] + jac[(E - 1, D - 1)];
+                black_box(&(e.error((va, vb)), numeric_jacobian(e, (va, vb))));
             }
-            black_box(acc)
         })
     });
     group.finish();

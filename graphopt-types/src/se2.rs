@@ -77,9 +77,9 @@ impl<T: Real> SE2<T> {
     }
     /// `T⁻¹ = (−Rᵀt, −θ)`.
     pub fn inverse(&self) -> Self {
-        let rt = self.rotation().transpose();
         Self {
-            t: -(rt * self.t),
+            // −Rᵀt = Rᵀ(0 − t)
+            t: self.inverse_transform(&Vector2::zeros()),
             theta: wrap_angle(-self.theta),
         }
     }
@@ -87,9 +87,15 @@ impl<T: Real> SE2<T> {
     #[inline]
     pub fn compose(&self, other: &SE2<T>) -> Self {
         Self {
-            t: self.t + self.rotation() * other.t,
+            t: self.t + self.rotate(&other.t),
             theta: wrap_angle(self.theta + other.theta),
         }
+    }
+    /// `R v` (written out: nalgebra's generic product would multiply jets by `1` as jets).
+    #[inline]
+    pub fn rotate(&self, v: &Vector2<T>) -> Vector2<T> {
+        let (s, c) = self.theta.sin_cos();
+        Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
     }
     /// `self⁻¹ · other = (Rᵀ(t' − t), θ' − θ)`, without forming the inverse.
     #[inline]
@@ -102,12 +108,14 @@ impl<T: Real> SE2<T> {
     /// `T p = R p + t`.
     #[inline]
     pub fn transform(&self, p: &Vector2<T>) -> Vector2<T> {
-        self.rotation() * p + self.t
+        self.rotate(p) + self.t
     }
     /// `T⁻¹ p = Rᵀ(p − t)`.
     #[inline]
     pub fn inverse_transform(&self, p: &Vector2<T>) -> Vector2<T> {
-        self.rotation().transpose() * (p - self.t)
+        let (s, c) = self.theta.sin_cos();
+        let d = p - self.t;
+        Vector2::new(c * d.x + s * d.y, c * d.y - s * d.x)
     }
 }
 

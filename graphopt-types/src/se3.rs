@@ -142,13 +142,23 @@ pub fn quat_normalize<T: Real>(q: &Vector4<T>) -> UnitQuaternion<T> {
 
 /// `R(q) v` for a unit quaternion `q = (u, w)`: `w t + u × t + v`, `t = 2 u × v` (in
 /// nalgebra's order of operations, so `f64` results are bit-identical to its
-/// `UnitQuaternion * Vector3`).
+/// `UnitQuaternion * Vector3`). Written out component by component: nalgebra's generic
+/// products would multiply jets by `1` and `2` as jets.
 #[inline(always)]
 pub fn quat_rotate<T: Real>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
     let c = quat_coords(q);
-    let u = Vector3::new(c[0], c[1], c[2]);
-    let t = u.cross(v) * T::from_f64(2.0);
-    t * c[3] + u.cross(&t) + v
+    let (ux, uy, uz, w) = (c[0], c[1], c[2], c[3]);
+    let (cx, cy, cz) = (
+        uy * v.z - uz * v.y,
+        uz * v.x - ux * v.z,
+        ux * v.y - uy * v.x,
+    );
+    let (tx, ty, tz) = (cx + cx, cy + cy, cz + cz);
+    Vector3::new(
+        tx * w + (uy * tz - uz * ty) + v.x,
+        ty * w + (uz * tx - ux * tz) + v.y,
+        tz * w + (ux * ty - uy * tx) + v.z,
+    )
 }
 
 /// `R(q) v` for a constant rotation and any `v` (every product is `T × f64`).

@@ -135,9 +135,11 @@ impl<T: Real> VertexBalCamera<T> {
     }
 
     /// The point in camera coordinates, `P = R X + t` (in front of the camera iff `Pz < 0`).
+    /// Written out: nalgebra's generic product would multiply jets by `1` as jets.
     #[inline]
     pub fn to_camera(&self, x: &Vector3<T>) -> Vector3<T> {
-        self.rot * x + self.t
+        let r = &self.rot;
+        Vector3::from_fn(|i, _| r[(i, 0)] * x.x + r[(i, 1)] * x.y + r[(i, 2)] * x.z + self.t[i])
     }
 
     /// The predicted pixel `f ρ(p) p` of a world point.
