@@ -36,8 +36,11 @@ fn strict_optimum(graph: &mut Graph, free_gauge: bool) -> f64 {
             max_iterations: 200,
             relative_tolerance: 1e-15,
             lm_schedule: LmSchedule::Nielsen,
-            free_gauge,
-            fix_gauge: !free_gauge,
+            gauge: if free_gauge {
+                graphopt_core::Gauge::Free
+            } else {
+                graphopt_core::Gauge::FixOne
+            },
             solver: if free_gauge {
                 SolverKind::Schur
             } else {
@@ -138,8 +141,7 @@ fn default_lm_converges_on_simulated_bundle_adjustment() {
         &mut p.graph,
         Options {
             solver: SolverKind::Schur,
-            fix_gauge: false,
-            free_gauge: true,
+            gauge: graphopt_core::Gauge::Free,
             ..Options::default()
         },
     );

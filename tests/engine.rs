@@ -86,7 +86,7 @@ fn lecture_example_gauss_newton_end_to_end() {
 fn unanchored_graph_is_a_clear_error() {
     let (mut g, _, _) = lecture_graph();
     let err = Optimizer::new(Options {
-        fix_gauge: false,
+        gauge: graphopt_core::Gauge::Anchored,
         ..Options::default()
     })
     .optimize(&mut g)

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use crate::algorithm::{inf_norm, Algorithm, AlgorithmKind, LmSchedule};
 use crate::error::OptimizeError;
+use crate::gauge::{gauge_vertex, Gauge};
 use crate::graph::Graph;
 use crate::solver::{LinearSolver, SolverKind};
 use crate::system::{PhaseTimes, System};
@@ -78,12 +79,9 @@ pub struct Options {
     /// `‖Δx‖∞ < tol` in tangent coordinates.
     #[doc(alias = "parameter_tolerance")]
     pub step_tolerance: f64,
-    /// If no vertex is fixed and no unary edge anchors the graph, fix the first vertex of the largest
-    /// dimension (as g2o's command-line tool does) and report it in the summary.
-    pub fix_gauge: bool,
-    /// Accept unanchored components: their gauge directions are left to LM's damping (as Ceres
-    /// and GTSAM do for bundle adjustment). Gauss-Newton then reports a singular system.
-    pub free_gauge: bool,
+    /// What to do when nothing anchors the graph (see [`Gauge`]): by default fix the first
+    /// vertex of the largest dimension and report it in the summary.
+    pub gauge: Gauge,
 }
 
 impl Default for Options {
@@ -97,8 +95,7 @@ impl Default for Options {
             relative_tolerance: Self::DEFAULT_FUNCTION_TOLERANCE,
             gradient_tolerance: Self::DEFAULT_GRADIENT_TOLERANCE,
             step_tolerance: Self::DEFAULT_PARAMETER_TOLERANCE,
-            fix_gauge: true,
-            free_gauge: false,
+            gauge: Gauge::FixOne,
         }
     }
 }
@@ -214,7 +211,8 @@ impl Optimizer {
     }
 
     /// Checks that every connected component is anchored by a fixed vertex or a unary edge;
-    /// fixes the first vertex when nothing anchors the graph and `fix_gauge` is set.
+    /// fixes one ([`gauge_vertex`]) when nothing anchors the graph and the gauge is
+    /// [`Gauge::FixOne`].
     fn anchor(&self, graph: &mut Graph) -> Result<Option<AnyVertexId>, OptimizeError> {
         let mut anchored = vec![false; graph.num_vertices()];
         for (v, a) in anchored.iter_mut().enumerate() {
@@ -226,17 +224,12 @@ impl Optimizer {
             }
         }
         let mut gauge_fixed = None;
-        if self.options.fix_gauge && !anchored.iter().any(|&a| a) {
-            // The first vertex of the largest dimension (a pose, not a landmark).
-            let max_dim = (0..graph.num_vertices())
-                .map(|v| graph.vertex_dim(AnyVertexId(v as u32)))
-                .max();
-            let first = (0..graph.num_vertices())
-                .find(|&v| Some(graph.vertex_dim(AnyVertexId(v as u32))) == max_dim);
-            if let Some(first) = first {
-                let id = AnyVertexId(first as u32);
+        if self.options.gauge == Gauge::FixOne && !anchored.iter().any(|&a| a) {
+            // The one rule (`gauge::gauge_vertex`), keyed by insertion order here: a graph
+            // built in code has no file ids.
+            if let Some(id) = gauge_vertex(graph, |v| v.index() as i64) {
                 graph.set_fixed(id, true);
-                anchored[first] = true;
+                anchored[id.index()] = true;
                 gauge_fixed = Some(id);
             }
         }
@@ -260,7 +253,7 @@ impl Optimizer {
         if graph.num_edges() == 0 {
             return Err(OptimizeError::NoEdges);
         }
-        let gauge_fixed = if self.options.free_gauge {
+        let gauge_fixed = if self.options.gauge == Gauge::Free {
             None
         } else {
             self.anchor(graph)?

@@ -1,12 +1,14 @@
-//! `graphopt info`.
+//! `graphopt info`: prints the problem API's description of a file.
 
 use std::path::PathBuf;
+
+use graphopt_problem::{Gauge, ReadOptions};
 
 use super::Failure;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Graph file (g2o, or BAL detected by content).
+    /// Graph file (g2o, TORO or BAL, detected by content; plain or gzip-compressed).
     input: PathBuf,
 }
 
@@ -14,69 +16,72 @@ fn short(name: &str) -> &str {
     name.rsplit("::").next().unwrap_or(name)
 }
 
-/// A BAL problem: cameras, points, observations, chi2 (sum of squared reprojection errors).
-fn run_bal(args: &Args) -> Result<(), Failure> {
-    let p = graphopt_types::io::bal::BalProblem::read(&args.input)
-        .map_err(|e| (super::EXIT_INPUT, e.to_string()))?;
-    println!("{} (BAL)", args.input.display());
-    println!("  cameras: {}", p.cameras.len());
-    println!(
-        "  points: {} (eliminated by the Schur complement when optimizing)",
-        p.points.len()
-    );
-    println!("  observations: {}", p.num_observations());
-    println!(
-        "  connected components: {}",
-        p.graph.connected_components().len()
-    );
-    println!("  gauge: free (7 directions: rotation, translation, scale), left to LM's damping");
-    println!(
-        "  initial chi2: {:.6} ({} observations behind their camera)",
-        p.chi2(),
-        p.num_behind()
-    );
-    Ok(())
+fn count_of(counts: &[(&str, usize)], suffix: &str) -> usize {
+    counts
+        .iter()
+        .filter(|(t, _)| short(t) == suffix)
+        .map(|(_, n)| n)
+        .sum()
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
-    let head = std::fs::read(&args.input)
-        .map(|b| b[..b.len().min(4096)].to_vec())
-        .unwrap_or_default();
-    if graphopt_types::io::bal::looks_like_bal(&head) {
-        return run_bal(&args);
+    let p = super::progress::read_problem(&args.input, &ReadOptions::default())?;
+    let d = p.describe();
+    if let graphopt_problem::Model::Bal(bal) = p.model() {
+        println!("{} (BAL)", args.input.display());
+        println!("  cameras: {}", bal.cameras.len());
+        println!(
+            "  points: {} (eliminated by the Schur complement when optimizing)",
+            bal.points.len()
+        );
+        println!("  observations: {}", bal.num_observations());
+        println!("  connected components: {}", d.components);
+        println!(
+            "  gauge: free (7 directions: rotation, translation, scale), left to LM's damping"
+        );
+        println!(
+            "  initial chi2: {:.6} ({} observations behind their camera)",
+            d.chi2,
+            d.behind.unwrap_or(0)
+        );
+        return Ok(());
     }
-    let g = super::progress::read_graph(&args.input)?;
-    let graph = &g.graph;
-    println!("{}", args.input.display());
-    println!("  vertices: {}", graph.num_vertices());
-    for (t, n) in graph.vertex_counts() {
+    let vertices: usize = d.vertex_counts.iter().map(|(_, n)| n).sum();
+    let edges: usize = d.edge_counts.iter().map(|(_, n)| n).sum();
+    match d.format {
+        graphopt_problem::Format::G2o => println!("{}", args.input.display()),
+        f => println!("{} ({})", args.input.display(), f.as_str().to_uppercase()),
+    }
+    println!("  vertices: {vertices}");
+    for (t, n) in &d.vertex_counts {
         println!("    {:<24} {n}", short(t));
     }
-    println!("  edges: {}", graph.num_edges());
-    for (t, n) in graph.edge_counts() {
+    println!("  edges: {edges}");
+    for (t, n) in &d.edge_counts {
         println!("    {:<24} {n}", short(t));
     }
-    for (tag, n) in &g.skipped {
+    for (tag, n) in &d.skipped {
         println!("  skipped (unknown tag): {tag} x{n}");
     }
-    let comps = graph.connected_components();
-    println!("  connected components: {}", comps.len());
-    let fixed: Vec<i64> = (0..graph.num_vertices())
-        .filter(|&v| graph.is_fixed(graph.any_vertex(v).expect("in range")))
-        .map(|v| g.file_ids[v])
-        .collect();
+    println!("  connected components: {}", d.components);
     println!(
         "  fixed vertices: {} {:?}",
-        fixed.len(),
-        &fixed[..fixed.len().min(10)]
+        d.fixed.len(),
+        &d.fixed[..d.fixed.len().min(10)]
     );
-    let priors = graph.edge_vertex_lists().filter(|v| v.len() == 1).count();
-    let gauge = if fixed.is_empty() && priors == 0 {
-        "free: no fixed vertex and no prior (optimize fixes the smallest id)"
-    } else {
-        "fixed"
+    let gauge = match (d.anchored, d.default_gauge) {
+        (true, _) => "fixed",
+        (false, Gauge::FixOne) => {
+            "free: no fixed vertex and no prior (optimize fixes the smallest id)"
+        }
+        (false, _) => "free: no fixed vertex and no prior",
     };
     println!("  gauge: {gauge}");
-    println!("  initial chi2: {:.6}", graph.chi2());
+    if d.default_solver == graphopt_problem::SolverKind::Schur {
+        let points = count_of(&d.vertex_counts, "VertexPointXYZ")
+            + count_of(&d.vertex_counts, "VertexPointXY");
+        println!("  solver: schur ({points} points eliminated when optimizing)");
+    }
+    println!("  initial chi2: {:.6}", d.chi2);
     Ok(())
 }

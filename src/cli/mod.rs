@@ -35,7 +35,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Optimize a graph file (g2o, or BAL bundle adjustment), or a built-in simulated 2D world when no file is given.
+    /// Optimize a graph file (g2o, TORO, or BAL bundle adjustment), or a built-in simulated 2D world when no file is given.
     #[command(
         after_help = "Examples:\n  graphopt optimize\n  graphopt optimize input_M3500_g2o.g2o -i 20 -o out.g2o --stats stats.json\n  graphopt optimize sphere2500.g2o --algorithm dogleg --solver pcg"
     )]
@@ -43,7 +43,7 @@ enum Command {
     /// Write a simulated world with noise (and optionally its ground truth).
     #[command(subcommand)]
     Simulate(simulate::Command),
-    /// Describe a graph file (g2o or BAL): counts by type, components, fixed vertices, initial chi2.
+    /// Describe a graph file (g2o, TORO or BAL): counts by type, components, fixed vertices, initial chi2.
     #[command(after_help = "Example:\n  graphopt info input_INTEL_g2o.g2o")]
     Info(info::Args),
     /// Draw a graph (trajectory, loop closures, landmarks; before and after optimization) or
@@ -74,3 +74,13 @@ pub fn run() -> i32 {
 
 /// A failure: exit code and message.
 pub type Failure = (i32, String);
+
+/// The exit code and message of a problem API error, by the stage that failed.
+pub fn failure(e: graphopt_problem::ProblemError) -> Failure {
+    let code = match e.stage() {
+        graphopt_problem::ErrorStage::Input => EXIT_INPUT,
+        graphopt_problem::ErrorStage::Optimize => EXIT_OPTIMIZE,
+        graphopt_problem::ErrorStage::Output => EXIT_OUTPUT,
+    };
+    (code, e.to_string())
+}

@@ -3,23 +3,24 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use graphopt_core::{AlgorithmKind, Optimizer, Options, SolverKind, Summary};
-use graphopt_types::init::{Guess, StartReport};
-use graphopt_types::io::g2o::G2oGraph;
-use graphopt_types::io::write_atomic;
+use graphopt_problem::{
+    write_atomic, AlgorithmKind, Event, Format, Guess, LmSchedule, Problem, ReadOptions, Robust,
+    RobustKernel, Settings, SolverKind, SolverPrecision, StartReport, Summary,
+};
 use graphopt_types::sim::world2d::{World2d, World2dConfig};
 
-use super::{Failure, EXIT_INPUT, EXIT_OPTIMIZE, EXIT_OUTPUT};
+use super::{failure, Failure, EXIT_OPTIMIZE, EXIT_OUTPUT};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Input graph: g2o, or a BAL bundle-adjustment problem (detected by content). Without it,
+    /// Input graph: g2o, TORO, or a BAL bundle-adjustment problem (detected by content, plain or
+    /// gzip-compressed). Without it,
     /// a simulated 2D world is optimized.
     input: Option<PathBuf>,
-    /// Input format; detected from the content when not given.
-    #[arg(long, value_enum)]
+    /// Input format: g2o, toro or bal; detected from the content when not given.
+    #[arg(long)]
     format: Option<Format>,
-    /// Write the optimized graph here (in the input's format: g2o or BAL).
+    /// Write the optimized graph here (in the input's format: g2o, TORO or BAL).
     #[arg(short = 'o', long)]
     output: Option<PathBuf>,
     /// Maximum number of iterations.
@@ -29,14 +30,16 @@ pub struct Args {
     #[arg(long, default_value = "lm")]
     algorithm: AlgorithmKind,
     /// Linear solver: cholesky, dense, pcg or schur (Schur complement on the points, then sparse
-    /// Cholesky). Default: schur for BAL problems, cholesky otherwise.
+    /// Cholesky). Default: schur for bundle adjustment (BAL, or g2o projection edges),
+    /// cholesky otherwise.
     #[arg(long)]
     solver: Option<SolverKind>,
-    /// Precision of the sparse Cholesky's supernodal factorization (3D graphs): `mixed` factors
+    /// Precision of the sparse Cholesky's supernodal factorization (3D graphs, and the reduced
+    /// system of the Schur complement): `mixed` factors
     /// in f32 and refines each step in f64 to a 1e-6 relative residual, falling back to f64 when
     /// that does not converge; `double` factors in f64.
     #[arg(long, default_value = "mixed")]
-    precision: graphopt_core::solver::Precision,
+    precision: SolverPrecision,
     /// Hold these vertex ids (file ids) fixed, comma-separated.
     #[arg(long, value_delimiter = ',')]
     fix: Vec<i64>,
@@ -49,7 +52,7 @@ pub struct Args {
     /// Levenberg-Marquardt's damping schedule: nielsen, ceres, ceres-nonmonotonic, gtsam or
     /// undamped-first (see the README's table). Default: the library's.
     #[arg(long, value_name = "SCHEDULE")]
-    lm_schedule: Option<graphopt_core::LmSchedule>,
+    lm_schedule: Option<LmSchedule>,
     /// Function tolerance (Ceres' function_tolerance): stop ("converged") when an accepted step
     /// changes chi2 by less than this fraction of it. Default: the library's.
     #[arg(long = "function-tolerance", visible_aliases = ["tolerance", "rel-tol"], value_name = "X")]
@@ -77,12 +80,12 @@ pub struct Args {
     /// as `--guess=KIND`. With `global` or `spanning-tree`, edges-only files load too: vertices
     /// that no line defines are created at the origin. The stats JSON says which start was used.
     #[arg(long, value_name = "KIND", num_args = 0..=1, default_value = "auto", default_missing_value = "global")]
-    guess: graphopt_types::init::Guess,
+    guess: Guess,
     /// Robust kernel on every edge: huber, pseudohuber, cauchy, gemanmcclure, welsch, fair,
     /// tukey, saturated or dcs (case-insensitive), e.g. `cauchy:2`. WIDTH is in units of the
     /// whitened error norm √(eᵀΩe) (standard deviations), default 1 as g2o.
-    #[arg(long, value_name = "NAME[:WIDTH]", value_parser = graphopt_core::robust::parse_kernel)]
-    robust_kernel: Option<std::sync::Arc<dyn graphopt_core::RobustKernel>>,
+    #[arg(long, value_name = "NAME[:WIDTH]", value_parser = graphopt_problem::parse_kernel)]
+    robust_kernel: Option<std::sync::Arc<dyn RobustKernel>>,
     /// Apply --robust-kernel only to edges between non-consecutive ids, |i − j| ≠ 1 (loop
     /// closures, landmarks; not odometry nor priors), as g2o's -nonSequential.
     #[arg(long, requires = "robust_kernel")]
@@ -91,15 +94,6 @@ pub struct Args {
     /// each vertex's tangent (oplus) coordinates: in the stats JSON as "marginals", else printed.
     #[arg(long, value_delimiter = ',', value_name = "ID,...")]
     marginals: Vec<i64>,
-}
-
-/// File formats `optimize` reads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// g2o text format.
-    G2o,
-    /// Bundle Adjustment in the Large (`problem-*.txt`).
-    Bal,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -113,217 +107,133 @@ pub fn run(args: Args) -> Result<(), Failure> {
     pool.install(|| run_inner(&args))
 }
 
-fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
-    match &args.input {
-        Some(path) => {
-            let t = Instant::now();
-            let g = if creates_vertices(args.guess) {
-                read_for_guess(path, args.quiet)?
-            } else {
-                super::progress::read_graph(path)?
-            };
-            if !args.quiet {
+/// The input file through the problem API, or the simulated world.
+fn load(args: &Args) -> Result<Problem, Failure> {
+    let Some(path) = &args.input else {
+        let world = World2d::simulate(&World2dConfig::default(), 42);
+        if !args.quiet {
+            eprintln!(
+                "no input file: optimizing a simulated 2D world ({} poses, {} odometry edges, {} loop closures; seed 42)",
+                world.graph.graph.num_vertices(),
+                world.odometry_edges,
+                world.loop_closures
+            );
+        }
+        return Ok(Problem::from_graph(world.graph, "simulated-2d"));
+    };
+    let t = Instant::now();
+    let options = ReadOptions::for_guess(args.format, args.guess);
+    let p = super::progress::read_problem(path, &options)?;
+    if !args.quiet {
+        let secs = t.elapsed().as_secs_f64();
+        match p.model() {
+            graphopt_problem::Model::Bal(b) => eprintln!(
+                "read {} (BAL): {} cameras, {} points, {} observations in {secs:.3} s",
+                p.name(),
+                b.cameras.len(),
+                b.points.len(),
+                b.num_observations(),
+            ),
+            graphopt_problem::Model::Graph(g) => {
                 eprintln!(
-                    "read {}: {} vertices, {} edges in {:.3} s",
-                    path.display(),
+                    "read {}: {} vertices, {} edges in {secs:.3} s",
+                    p.name(),
                     g.graph.num_vertices(),
                     g.graph.num_edges(),
-                    t.elapsed().as_secs_f64()
                 );
                 for (tag, n) in &g.skipped {
                     eprintln!("warning: skipped {n} line(s) with unknown tag {tag}");
                 }
+                if !g.created_vertices.is_empty() {
+                    eprintln!(
+                        "note: created {} vertices at the origin that edges refer to but no line defines",
+                        g.created_vertices.len()
+                    );
+                }
             }
-            Ok((g, path.display().to_string()))
-        }
-        None => {
-            let world = World2d::simulate(&World2dConfig::default(), 42);
-            if !args.quiet {
-                eprintln!(
-                    "no input file: optimizing a simulated 2D world ({} poses, {} odometry edges, {} loop closures; seed 42)",
-                    world.graph.graph.num_vertices(),
-                    world.odometry_edges,
-                    world.loop_closures
-                );
-            }
-            Ok((world.graph, "simulated-2d".into()))
         }
     }
+    Ok(p)
 }
 
-fn run_inner(args: &Args) -> Result<(), Failure> {
-    if let Some(path) = &args.input {
-        if input_format(args, path)? == Format::Bal {
-            return run_bal(args, path);
-        }
-    }
-    let (mut g, name) = load(args)?;
-    for id in &args.fix {
-        let v = *g.by_id.get(id).ok_or_else(|| {
-            (
-                EXIT_INPUT,
-                format!("--fix {id}: no vertex with this id in {name}"),
-            )
-        })?;
-        g.graph.set_fixed(v, true);
-    }
-    // Gauge: as g2o, hold the pose (a vertex of the largest dimension) with the smallest id
-    // when nothing anchors the graph.
-    let has_prior = g.graph.edge_vertex_lists().any(|vs| vs.len() == 1);
-    if g.graph.num_fixed() == 0 && !has_prior {
-        let max_dim = g
-            .by_id
-            .values()
-            .map(|&v| g.graph.vertex_dim(v))
-            .max()
-            .unwrap_or(0);
-        let gauge = g
-            .by_id
-            .iter()
-            .filter(|(_, &v)| g.graph.vertex_dim(v) == max_dim)
-            .min_by_key(|(id, _)| **id);
-        if let Some((&id, &v)) = gauge {
-            g.graph.set_fixed(v, true);
-            if !args.quiet {
-                eprintln!("note: no vertex is fixed; fixing vertex {id} (the pose with the smallest id) to remove the gauge freedom");
-            }
-        }
-    }
-    let start = apply_guess(&mut g, args.guess, &name, args.quiet)?;
-    if let Some(kernel) = &args.robust_kernel {
-        // g2o's -nonSequential: edges of two or more vertices whose first two ids differ by
-        // other than 1.
-        let (ids, non_seq) = (&g.file_ids, args.robust_non_sequential);
-        let n = g.graph.set_robust_kernel_where(Some(kernel.clone()), |vs| {
-            !non_seq || (vs.len() >= 2 && (ids[vs[0].index()] - ids[vs[1].index()]).abs() != 1)
-        });
-        if !args.quiet {
-            eprintln!(
-                "robust kernel {} on {n} of {} edges",
-                kernel.name(),
-                g.graph.num_edges()
-            );
-        }
-    }
-    let options = Options {
+/// The problem API's settings from the command line.
+fn settings(args: &Args) -> Settings {
+    let d = Settings::default();
+    Settings {
         algorithm: args.algorithm,
-        solver: choose_solver(args, &mut g.graph),
+        solver: args.solver,
         precision: args.precision,
-        ..stopping(args)
-    };
-    // --plot: the initial estimate, kept before optimizing.
-    let plot_before = args
-        .plot
-        .as_ref()
-        .map(|_| super::plot::MapView::new(&g, super::plot::Projection::Xy));
-    let summary = optimize_and_report(args, options, &mut g.graph, &name, Some(&start))?;
-    let marginals = marginals_json(&g, &args.marginals, &name)?;
-    if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
-        let text = serde_json::to_string_pretty(m).expect("json");
-        println!("marginal covariances: {text}");
-    }
-    write_stats(args, &g.graph, &summary, Some(&start), marginals)?;
-    if let Some(path) = &args.output {
-        write_output(&g, path, args.quiet)?;
-    }
-    if let (Some(path), Some(before)) = (&args.plot, &plot_before) {
-        let after = super::plot::MapView::new(&g, super::plot::Projection::Xy);
-        super::plot::write_map(path, &after, Some(before), &name)?;
-        if !args.quiet {
-            eprintln!("wrote {}", path.display());
-        }
-    }
-    Ok(())
-}
-
-/// The library's defaults with the step schedule and stopping rules given on the command line.
-fn stopping(args: &Args) -> Options {
-    let d = Options::default();
-    Options {
-        max_iterations: args.max_iterations,
         lm_schedule: args.lm_schedule.unwrap_or(d.lm_schedule),
+        max_iterations: args.max_iterations,
         relative_tolerance: args.function_tolerance.unwrap_or(d.relative_tolerance),
         gradient_tolerance: args.gradient_tolerance.unwrap_or(d.gradient_tolerance),
         step_tolerance: args.parameter_tolerance.unwrap_or(d.step_tolerance),
-        ..d
+        guess: args.guess,
+        robust: args.robust_kernel.as_ref().map(|k| Robust {
+            kernel: k.clone(),
+            non_sequential: args.robust_non_sequential,
+        }),
+        ..Settings::default()
     }
 }
 
-/// The solver for a g2o graph: `--solver`, else the Schur complement for bundle adjustment
-/// (projection edges present), else sparse Cholesky. With the Schur complement, landmark points
-/// (`VERTEX_TRACKXYZ`, `VERTEX_XY`) are marked for elimination.
-fn choose_solver(args: &Args, graph: &mut graphopt_core::Graph) -> SolverKind {
-    use graphopt_types::{EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU, VertexPointXY, VertexPointXYZ};
-    let is_ba = !graph.edges_of::<EdgeProjectXYZ2UV, 2, 9>().is_empty()
-        || !graph.edges_of::<EdgeProjectXYZ2UVU, 3, 9>().is_empty();
-    let solver = args.solver.unwrap_or(if is_ba {
-        SolverKind::Schur
-    } else {
-        SolverKind::Cholesky
-    });
-    if solver == SolverKind::Schur {
-        for id in graph.vertex_ids_of::<VertexPointXYZ>() {
-            graph.set_marginalized(id, true);
+/// Prints each step as the problem API reports it.
+fn printer(quiet: bool, guess: Guess) -> impl FnMut(&Event) + Send + 'static {
+    move |e| {
+        if quiet {
+            return;
         }
-        for id in graph.vertex_ids_of::<VertexPointXY>() {
-            graph.set_marginalized(id, true);
-        }
-    }
-    solver
-}
-
-/// The format of the input: `--format`, or detected from the first line.
-fn input_format(args: &Args, path: &Path) -> Result<Format, Failure> {
-    if let Some(f) = args.format {
-        return Ok(f);
-    }
-    use std::io::Read;
-    let mut head = vec![0u8; 4096];
-    let mut n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut head))
-        .map_err(|e| (EXIT_INPUT, format!("{}: {e}", path.display())))?;
-    if graphopt_types::io::is_gzip(&head[..n]) {
-        // Compressed (BAL files are distributed as .bz2/.gz): look at the decompressed text.
-        head = graphopt_types::io::read_file(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
-        n = head.len().min(4096);
-    }
-    Ok(if graphopt_types::io::bal::looks_like_bal(&head[..n]) {
-        Format::Bal
-    } else {
-        Format::G2o
-    })
-}
-
-/// Runs the optimizer with per-iteration lines and a summary line.
-fn optimize_and_report(
-    args: &Args,
-    options: Options,
-    graph: &mut graphopt_core::Graph,
-    name: &str,
-    start: Option<&StartReport>,
-) -> Result<Summary, Failure> {
-    let quiet = args.quiet;
-    let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
-        if !quiet {
-            println!(
+        match e {
+            Event::GaugeFixed(id) => eprintln!("note: no vertex is fixed; fixing vertex {id} (the pose with the smallest id) to remove the gauge freedom"),
+            Event::Start(r) => {
+                if let Some(e) = &r.failure {
+                    eprintln!("note: {e}; starting from the file's estimate");
+                }
+                match (guess, r.guess_chi2) {
+                    (Guess::Global | Guess::SpanningTree, _) => eprintln!(
+                        "initial guess ({guess}): {} vertices set, chi2 {:.6} -> {:.6} in {:.3} s",
+                        r.vertices_set, r.file_chi2, r.start_chi2, r.seconds
+                    ),
+                    (Guess::Auto, Some(chi2)) => eprintln!(
+                        "start: {} (file chi2 {:.6}, global initialization {chi2:.6}, {:.3} s)",
+                        r.start, r.file_chi2, r.seconds
+                    ),
+                    _ => {}
+                }
+            }
+            Event::Robust { kernel, edges, total } => {
+                eprintln!("robust kernel {kernel} on {edges} of {total} edges")
+            }
+            Event::Iteration(s) => println!(
                 "iteration {:>4}  chi2 {:>20.6}  lambda {:>10.3e}  time {:>8.4} s{}",
                 s.iteration,
                 s.chi2,
                 s.lambda,
                 s.seconds,
                 if s.accepted { "" } else { "  (rejected)" }
-            );
+            ),
         }
-    });
-    let mut summary = optimizer
-        .optimize(graph)
-        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
-    // The time to converge includes computing the start.
-    summary.seconds += start.map_or(0.0, |s| s.seconds);
+    }
+}
+
+fn run_inner(args: &Args) -> Result<(), Failure> {
+    let mut p = load(args)?;
+    p.fix(&args.fix, "--fix").map_err(failure)?;
+    // --plot: the initial estimate, kept before optimizing.
+    let plot_before = match (&args.plot, p.model()) {
+        (Some(_), graphopt_problem::Model::Graph(g)) => {
+            Some(super::plot::MapView::new(g, super::plot::Projection::Xy))
+        }
+        _ => None,
+    };
+    let outcome = p
+        .optimize(&settings(args), printer(args.quiet, args.guess))
+        .map_err(failure)?;
+    let summary = &outcome.summary;
     if !args.quiet {
         println!(
             "{}: {} after {} iterations: chi2 {:.6} -> {:.6} in {:.3} s ({} unknowns, {} + {})",
-            name,
+            p.name(),
             summary.stop_reason,
             summary.iterations,
             summary.initial_chi2,
@@ -333,40 +243,42 @@ fn optimize_and_report(
             summary.algorithm,
             summary.solver
         );
-        if graph.has_robust_kernels() {
+        if p.graph().has_robust_kernels() {
             println!(
                 "robust chi2 (the objective) {:.6} -> {:.6}",
                 summary.initial_robust_chi2, summary.final_robust_chi2
             );
         }
     }
-    Ok(summary)
+    let marginals = marginals_json(&p, &args.marginals)?;
+    if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
+        let text = serde_json::to_string_pretty(m).expect("json");
+        println!("marginal covariances: {text}");
+    }
+    write_stats(args, &p, summary, outcome.start.as_ref(), marginals)?;
+    if let Some(path) = &args.output {
+        write_output(&p, path, args.quiet)?;
+    }
+    if let (Some(path), Some(before), graphopt_problem::Model::Graph(g)) =
+        (&args.plot, &plot_before, p.model())
+    {
+        let after = super::plot::MapView::new(g, super::plot::Projection::Xy);
+        super::plot::write_map(path, &after, Some(before), p.name())?;
+        if !args.quiet {
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
 }
 
 /// `--marginals`: `{"ID": [[row], ...]}`, the covariance blocks at the current estimate.
-fn marginals_json(
-    g: &G2oGraph,
-    ids: &[i64],
-    name: &str,
-) -> Result<Option<serde_json::Value>, Failure> {
+fn marginals_json(p: &Problem, ids: &[i64]) -> Result<Option<serde_json::Value>, Failure> {
     if ids.is_empty() {
         return Ok(None);
     }
-    let vs = ids
-        .iter()
-        .map(|id| {
-            g.by_id.get(id).copied().ok_or_else(|| {
-                (
-                    EXIT_INPUT,
-                    format!("--marginals {id}: no vertex with this id in {name}"),
-                )
-            })
-        })
-        .collect::<Result<Vec<_>, Failure>>()?;
-    let cov = graphopt_core::marginals::covariances(&g.graph, &vs, &[])
-        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: --marginals: {e}")))?;
+    let blocks = p.marginals(ids).map_err(failure)?;
     let mut map = serde_json::Map::new();
-    for (id, m) in ids.iter().zip(&cov.blocks) {
+    for (id, m) in ids.iter().zip(&blocks) {
         let rows: Vec<Vec<f64>> = m.row_iter().map(|r| r.iter().copied().collect()).collect();
         map.insert(id.to_string(), serde_json::json!(rows));
     }
@@ -375,13 +287,13 @@ fn marginals_json(
 
 fn write_stats(
     args: &Args,
-    graph: &graphopt_core::Graph,
+    p: &Problem,
     summary: &Summary,
     start: Option<&StartReport>,
     marginals: Option<serde_json::Value>,
 ) -> Result<(), Failure> {
     if let Some(path) = &args.stats {
-        let mut json = stats_json(graph, summary, start);
+        let mut json = stats_json(p, summary, start);
         if let Some(m) = marginals {
             json["marginals"] = m;
         }
@@ -396,109 +308,8 @@ fn write_stats(
     Ok(())
 }
 
-/// A BAL problem: points are marginalized (Schur complement by default), chi2 is the sum of
-/// squared reprojection errors, `-o` writes BAL.
-fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
-    let t = Instant::now();
-    let mut p =
-        graphopt_types::io::bal::BalProblem::read(path).map_err(|e| (EXIT_INPUT, e.to_string()))?;
-    let name = path.display().to_string();
-    if !args.quiet {
-        eprintln!(
-            "read {name} (BAL): {} cameras, {} points, {} observations in {:.3} s",
-            p.cameras.len(),
-            p.points.len(),
-            p.num_observations(),
-            t.elapsed().as_secs_f64()
-        );
-    }
-    if !args.fix.is_empty() {
-        for &c in &args.fix {
-            let id = usize::try_from(c)
-                .ok()
-                .and_then(|c| p.cameras.get(c).copied())
-                .ok_or_else(|| {
-                    (
-                        EXIT_INPUT,
-                        format!("--fix {c}: no camera with this index in {name}"),
-                    )
-                })?;
-            p.graph.set_fixed(id, true);
-        }
-    }
-    let options = Options {
-        algorithm: args.algorithm,
-        solver: args.solver.unwrap_or(SolverKind::Schur),
-        precision: args.precision,
-        // BAL has no gauge-fixing convention: the scene floats, as in Ceres and GTSAM; LM's
-        // damping handles the 7 free directions.
-        fix_gauge: false,
-        free_gauge: true,
-        ..stopping(args)
-    };
-    let summary = optimize_and_report(args, options, &mut p.graph, &name, None)?;
-    write_stats(args, &p.graph, &summary, None, None)?;
-    if let Some(out) = &args.output {
-        p.write(out).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
-        if !args.quiet {
-            eprintln!("wrote {}", out.display());
-        }
-    }
-    Ok(())
-}
-
-/// `--guess`: reads `path` creating the vertices that edges refer to but no line defines.
-fn read_for_guess(path: &Path, quiet: bool) -> Result<G2oGraph, Failure> {
-    let options = graphopt_types::io::g2o::ReadOptions {
-        create_missing_vertices: true,
-    };
-    let g = G2oGraph::read_with(path, options).map_err(|e| (EXIT_INPUT, e.to_string()))?;
-    if !g.created_vertices.is_empty() && !quiet {
-        eprintln!(
-            "note: created {} vertices at the origin that edges refer to but no line defines",
-            g.created_vertices.len()
-        );
-    }
-    Ok(g)
-}
-
-/// Whether `guess` reads edges-only files (creating the vertices no line defines): the explicit
-/// guesses do, as they place every vertex; `auto` and `none` read strictly.
-fn creates_vertices(guess: Guess) -> bool {
-    matches!(guess, Guess::Global | Guess::SpanningTree)
-}
-
-/// `--guess`: chooses the starting estimate (after the gauge is fixed), see
-/// [`graphopt_types::init::start`].
-fn apply_guess(
-    g: &mut G2oGraph,
-    guess: Guess,
-    name: &str,
-    quiet: bool,
-) -> Result<StartReport, Failure> {
-    let r = graphopt_types::init::start(&mut g.graph, guess)
-        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
-    if !quiet {
-        if let Some(e) = &r.failure {
-            eprintln!("note: {e}; starting from the file's estimate");
-        }
-        match (guess, r.guess_chi2) {
-            (Guess::Global | Guess::SpanningTree, _) => eprintln!(
-                "initial guess ({guess}): {} vertices set, chi2 {:.6} -> {:.6} in {:.3} s",
-                r.vertices_set, r.file_chi2, r.start_chi2, r.seconds
-            ),
-            (Guess::Auto, Some(chi2)) => eprintln!(
-                "start: {} (file chi2 {:.6}, global initialization {chi2:.6}, {:.3} s)",
-                r.start, r.file_chi2, r.seconds
-            ),
-            _ => {}
-        }
-    }
-    Ok(r)
-}
-
-fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
-    let unwritten = g.write(path).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+fn write_output(p: &Problem, path: &Path, quiet: bool) -> Result<(), Failure> {
+    let unwritten = p.write(path).map_err(failure)?;
     if unwritten > 0 && !quiet {
         eprintln!("warning: {unwritten} edge(s) of types without a g2o tag were not written");
     }
@@ -511,11 +322,7 @@ fn write_output(g: &G2oGraph, path: &Path, quiet: bool) -> Result<(), Failure> {
 /// The stats JSON read by `../shared/bench/py/run_graphopt.py`: keep these field names.
 /// `initial_chi2` is the chi2 the iterations started from (after any guess, so equal to
 /// `start_chi2`); `file_chi2` is the file's; `seconds` includes `start_seconds`.
-fn stats_json(
-    graph: &graphopt_core::Graph,
-    s: &Summary,
-    start: Option<&StartReport>,
-) -> serde_json::Value {
+fn stats_json(p: &Problem, s: &Summary, start: Option<&StartReport>) -> serde_json::Value {
     let (kind, file_chi2, start_chi2, start_seconds) = match start {
         Some(r) => (r.start.as_str(), r.file_chi2, r.start_chi2, r.seconds),
         None => ("file", s.initial_chi2, s.initial_chi2, 0.0),
@@ -525,8 +332,8 @@ fn stats_json(
         "start_chi2": start_chi2,
         "file_chi2": file_chi2,
         "start_seconds": start_seconds,
-        "vertices": graph.num_vertices(),
-        "edges": graph.num_edges(),
+        "vertices": p.graph().num_vertices(),
+        "edges": p.graph().num_edges(),
         "initial_chi2": s.initial_chi2,
         "final_chi2": s.final_chi2,
         "initial_robust_chi2": s.initial_robust_chi2,

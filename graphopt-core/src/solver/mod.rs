@@ -65,7 +65,8 @@ impl SolverKind {
     }
 
     /// A new solver of this kind whose sparse Cholesky computes its supernodal factor in
-    /// `precision` (the other solvers do not use it).
+    /// `precision`: the Cholesky solver itself, and the Schur complement's inner Cholesky
+    /// (dense and PCG do not use it).
     pub fn build_with(self, precision: Precision) -> Box<dyn LinearSolver> {
         match self {
             SolverKind::Cholesky => {
@@ -75,7 +76,7 @@ impl SolverKind {
             }
             SolverKind::Dense => Box::new(DenseCholesky::default()),
             SolverKind::Pcg => Box::new(Pcg::default()),
-            SolverKind::Schur => Box::new(Schur::new(SchurInner::Cholesky)),
+            SolverKind::Schur => Box::new(Schur::with_precision(SchurInner::Cholesky, precision)),
         }
     }
 }

@@ -71,8 +71,16 @@ pub struct Schur {
 }
 
 impl Schur {
-    /// A Schur solver with the given inner solver for the reduced system.
+    /// A Schur solver with the given inner solver for the reduced system, with default
+    /// settings.
     pub fn new(inner: SchurInner) -> Self {
+        Self::with_precision(inner, super::Precision::default())
+    }
+
+    /// A Schur solver whose inner solver factors the reduced system in `precision` (the
+    /// sparse Cholesky's supernodal factor; the other inner solvers do not use it), so that
+    /// the precision asked of the Schur solver reaches the factorization that does the work.
+    pub fn with_precision(inner: SchurInner, precision: super::Precision) -> Self {
         let kind = match inner {
             SchurInner::Cholesky => SolverKind::Cholesky,
             SchurInner::Pcg => SolverKind::Pcg,
@@ -80,7 +88,7 @@ impl Schur {
         };
         Self {
             inner_kind: inner,
-            inner: kind.build(),
+            inner: kind.build_with(precision),
             h: BlockPattern::default(),
             s: BlockPattern::default(),
             points: Vec::new(),

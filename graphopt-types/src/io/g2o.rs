@@ -296,12 +296,9 @@ impl G2oGraph {
         self.file_ids[v.into().index()]
     }
 
-    /// Reads a g2o file with the standard tag table.
+    /// Reads a g2o file with the standard tag table, plain or gzip-compressed (by content).
     pub fn read(path: &Path) -> Result<Self, ReadError> {
-        let text = std::fs::read(path).map_err(|source| ReadError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = super::read_file(path)?;
         Self::parse_bytes(&text, &Tags::standard()).map_err(|error| ReadError::Parse {
             path: path.to_path_buf(),
             error,
@@ -319,10 +316,7 @@ impl G2oGraph {
         path: &Path,
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<Self, ReadError> {
-        let text = std::fs::read(path).map_err(|source| ReadError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = super::read_file(path)?;
         Self::parse_bytes_with_progress(&text, &Tags::standard(), progress).map_err(|error| {
             ReadError::Parse {
                 path: path.to_path_buf(),
@@ -349,10 +343,7 @@ impl G2oGraph {
 
     /// Reads a g2o file with the standard tag table and the given options.
     pub fn read_with(path: &Path, options: ReadOptions) -> Result<Self, ReadError> {
-        let text = std::fs::read(path).map_err(|source| ReadError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = super::read_file(path)?;
         Self::parse_bytes_with(&text, &Tags::standard(), options).map_err(|error| {
             ReadError::Parse {
                 path: path.to_path_buf(),

@@ -1,4 +1,5 @@
-//! File formats: g2o text files ([`g2o`]) and BAL bundle-adjustment problems ([`bal`]).
+//! File formats: g2o text files ([`g2o`]), TORO pose graphs ([`toro`]) and BAL
+//! bundle-adjustment problems ([`bal`]).
 //!
 //! Readers never panic on bad input: every problem is a [`ReadError`] naming the file, the
 //! line, the offending token and what was expected. Writers use shortest round-trip float
@@ -7,6 +8,7 @@
 
 pub mod bal;
 pub mod g2o;
+pub mod toro;
 
 use std::fmt;
 use std::io::Write;

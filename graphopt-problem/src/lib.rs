@@ -1,0 +1,766 @@
+//! # graphopt-problem
+//!
+//! Whole problems: what the `graphopt` command line does, as a library (the CLI and the Python
+//! package are thin layers over it). A [`Problem`] is a graph with its file ids and its format;
+//! it opens any supported file ([`format`]: g2o, TORO, BAL, by content, plain or
+//! gzip-compressed), and [`Problem::optimize`] applies the domain policy in one place, with the
+//! command line's defaults ([`Settings::default`]):
+//!
+//! - **gauge** ([`Gauge`]): a graph that nothing anchors gets its pose with the smallest file id
+//!   fixed ([`graphopt_core::gauge::gauge_vertex`]), except bundle adjustment in BAL files,
+//!   whose scene floats (as in Ceres and GTSAM) and LM's damping handles the 7 free directions;
+//! - **starting estimate** ([`graphopt_types::init::start`], by default the global
+//!   initialization when its chi2 is lower than the file's) after the gauge, so the fixed pose
+//!   keeps its estimate;
+//! - **robust kernels** on every edge, or only on non-sequential ones (g2o's `-nonSequential`);
+//! - **solver**: bundle adjustment (projection edges) is solved by the Schur complement with
+//!   the points eliminated, everything else by sparse Cholesky; the precision reaches the
+//!   factorization either way.
+//!
+//! ```
+//! use graphopt_problem::{Problem, Settings};
+//! let text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 0.9 0.1 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n";
+//! let mut p = Problem::parse(text.as_bytes(), None, "doc.g2o").unwrap();
+//! let outcome = p.optimize(&Settings::default(), |_| {}).unwrap();
+//! assert_eq!(outcome.gauge_fixed, Some(0));
+//! assert!(outcome.summary.final_chi2 < 1e-20);
+//! ```
+
+pub mod format;
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use graphopt_core::gauge::{gauge_vertex, is_anchored};
+use graphopt_core::marginals::MarginalsError;
+use graphopt_core::solver::Precision;
+use graphopt_core::{AnyVertexId, Graph, IterationStats, OptimizeError, Optimizer, Options};
+use graphopt_types::init::InitError;
+use graphopt_types::io::bal::BalProblem;
+use graphopt_types::io::g2o::{G2oGraph, ReadOptions as G2oReadOptions, Tags};
+use graphopt_types::io::{toro, ReadError, WriteError};
+use nalgebra::DMatrix;
+use thiserror::Error;
+
+pub use format::Format;
+/// What the settings and the outcome are made of, so that a front end (the CLI, the Python
+/// package) needs nothing below this crate.
+pub use graphopt_core::{
+    robust::parse_kernel, solver::Precision as SolverPrecision, AlgorithmKind, Gauge,
+    IterationStats as Iteration, LmSchedule, RobustKernel, SolverKind, StopReason, Summary,
+};
+pub use graphopt_types::init::{Guess, Start, StartReport};
+pub use graphopt_types::io::write_atomic;
+
+/// What went wrong, by the stage that failed (the command line maps these to exit codes).
+#[derive(Debug, Error)]
+pub enum ProblemError {
+    /// The input could not be read or parsed (file, line, column, token).
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// An id given by the caller names no vertex.
+    #[error("{what} {id}: no {kind} with this id in {name}")]
+    UnknownId {
+        /// What the id was given for (`--fix`, `--marginals`, …).
+        what: String,
+        /// The id.
+        id: i64,
+        /// `vertex`, or `camera` in BAL problems.
+        kind: &'static str,
+        /// The problem's name.
+        name: String,
+    },
+    /// The optimization failed (singular system, unanchored graph, …).
+    #[error("{name}: {source}")]
+    Optimize {
+        /// The problem's name.
+        name: String,
+        /// Why.
+        source: OptimizeError,
+    },
+    /// The initial guess failed.
+    #[error("{name}: {source}")]
+    Guess {
+        /// The problem's name.
+        name: String,
+        /// Why.
+        source: InitError,
+    },
+    /// Marginal covariances could not be computed.
+    #[error("{name}: marginals: {source}")]
+    Marginals {
+        /// The problem's name.
+        name: String,
+        /// Why.
+        source: MarginalsError,
+    },
+    /// This problem cannot do what was asked (a guess on a BAL problem, TORO output of a graph
+    /// with landmarks, …).
+    #[error("{0}")]
+    Unsupported(String),
+    /// An output could not be written; any existing file at that path is untouched.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+/// The stage an error comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorStage {
+    /// Reading the input, or an id or option that does not fit it.
+    Input,
+    /// Optimizing (guess, optimization, marginals).
+    Optimize,
+    /// Writing an output.
+    Output,
+}
+
+impl ProblemError {
+    /// The stage that failed.
+    pub fn stage(&self) -> ErrorStage {
+        match self {
+            Self::Read(_) | Self::UnknownId { .. } | Self::Unsupported(_) => ErrorStage::Input,
+            Self::Optimize { .. } | Self::Guess { .. } | Self::Marginals { .. } => {
+                ErrorStage::Optimize
+            }
+            Self::Write(_) => ErrorStage::Output,
+        }
+    }
+
+    /// The read error's position, when the input could not be parsed: `(file, line, column)`.
+    pub fn position(&self) -> Option<(String, usize, usize)> {
+        match self {
+            Self::Read(ReadError::Parse { path, error }) => {
+                Some((path.display().to_string(), error.line, error.column.max(1)))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// How to read a file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// The format; detected from the content when `None`.
+    pub format: Option<Format>,
+    /// g2o: create the vertices that edges refer to but no line defines, at the origin (for
+    /// edges-only files, to be followed by an initial guess).
+    pub create_missing_vertices: bool,
+}
+
+impl ReadOptions {
+    /// The options a run with this guess reads with: the explicit guesses place every vertex,
+    /// so they read edges-only files (creating the vertices no line defines); `auto` and `none`
+    /// read strictly.
+    pub fn for_guess(format: Option<Format>, guess: Guess) -> Self {
+        Self {
+            format,
+            create_missing_vertices: matches!(guess, Guess::Global | Guess::SpanningTree),
+        }
+    }
+}
+
+/// What a problem holds.
+pub enum Model {
+    /// A graph with file ids (g2o and TORO files, graphs built in code).
+    Graph(G2oGraph),
+    /// A BAL bundle-adjustment problem (cameras, points, observations).
+    Bal(BalProblem),
+}
+
+/// A graph, its file ids and its format: what a file holds, ready to optimize and write.
+pub struct Problem {
+    model: Model,
+    format: Format,
+    name: String,
+}
+
+/// Robust kernels, and on which edges.
+#[derive(Clone)]
+pub struct Robust {
+    /// The kernel (see [`graphopt_core::robust::parse_kernel`]).
+    pub kernel: Arc<dyn RobustKernel>,
+    /// Only edges between non-consecutive ids, `|i − j| ≠ 1` (loop closures, landmarks), as
+    /// g2o's `-nonSequential`; otherwise every edge.
+    pub non_sequential: bool,
+}
+
+impl std::fmt::Debug for Robust {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Robust")
+            .field("kernel", &self.kernel.name())
+            .field("non_sequential", &self.non_sequential)
+            .finish()
+    }
+}
+
+/// Settings of [`Problem::optimize`]; the defaults are the command line's.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Step policy (default Levenberg-Marquardt).
+    pub algorithm: AlgorithmKind,
+    /// Linear solver; `None`: the policy ([`Problem::default_solver`]).
+    pub solver: Option<SolverKind>,
+    /// Precision of the sparse Cholesky's supernodal factor (also inside the Schur complement).
+    pub precision: Precision,
+    /// Levenberg-Marquardt's damping schedule.
+    pub lm_schedule: LmSchedule,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Function tolerance: stop when an accepted step changes the objective by less than this
+    /// fraction ([`Options::relative_tolerance`]).
+    pub relative_tolerance: f64,
+    /// Gradient tolerance ([`Options::gradient_tolerance`]).
+    pub gradient_tolerance: f64,
+    /// Parameter tolerance ([`Options::step_tolerance`]).
+    pub step_tolerance: f64,
+    /// What to do when nothing anchors the graph; `None`: the policy
+    /// ([`Problem::default_gauge`]).
+    pub gauge: Option<Gauge>,
+    /// The starting estimate ([`graphopt_types::init::start`]): by default [`Guess::Auto`],
+    /// the global initialization when its chi2 is lower than the file's (pose graphs; BAL
+    /// problems keep theirs).
+    pub guess: Guess,
+    /// Robust kernels to set first.
+    pub robust: Option<Robust>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        let o = Options::default();
+        Self {
+            algorithm: o.algorithm,
+            solver: None,
+            precision: o.precision,
+            lm_schedule: o.lm_schedule,
+            max_iterations: o.max_iterations,
+            relative_tolerance: o.relative_tolerance,
+            gradient_tolerance: o.gradient_tolerance,
+            step_tolerance: o.step_tolerance,
+            gauge: None,
+            guess: Guess::default(),
+            robust: None,
+        }
+    }
+}
+
+/// A step of [`Problem::optimize`], as it happens (for progress output).
+#[derive(Clone, Debug)]
+pub enum Event {
+    /// Nothing anchored the graph: this vertex (file id) was fixed.
+    GaugeFixed(i64),
+    /// The starting estimate was chosen (see [`Settings::guess`]).
+    Start(StartReport),
+    /// A robust kernel was set on `edges` of `total` edges.
+    Robust {
+        /// The kernel's name.
+        kernel: String,
+        /// Edges that got it.
+        edges: usize,
+        /// All edges.
+        total: usize,
+    },
+    /// An iteration ended.
+    Iteration(IterationStats),
+}
+
+/// What [`Problem::optimize`] did.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The optimizer's summary.
+    pub summary: Summary,
+    /// The vertex (file id) fixed for the gauge, if any.
+    pub gauge_fixed: Option<i64>,
+    /// How the starting estimate was chosen (`None` for BAL problems, which keep theirs).
+    /// `summary.seconds` includes its time.
+    pub start: Option<StartReport>,
+    /// Edges that got the robust kernel.
+    pub robust_edges: usize,
+}
+
+/// A description of a problem (what `graphopt info` prints).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Description {
+    /// The format.
+    pub format: Format,
+    /// Vertex counts by type name.
+    pub vertex_counts: Vec<(&'static str, usize)>,
+    /// Edge counts by type name.
+    pub edge_counts: Vec<(&'static str, usize)>,
+    /// Unknown tags skipped while reading, with counts.
+    pub skipped: Vec<(String, usize)>,
+    /// Connected components.
+    pub components: usize,
+    /// File ids of the fixed vertices.
+    pub fixed: Vec<i64>,
+    /// Whether a fixed vertex or a prior anchors the graph.
+    pub anchored: bool,
+    /// What optimizing does about the gauge when nothing anchors the graph.
+    pub default_gauge: Gauge,
+    /// The solver optimizing uses by default.
+    pub default_solver: SolverKind,
+    /// chi2 at the current estimate.
+    pub chi2: f64,
+    /// BAL: observations whose point is behind its camera.
+    pub behind: Option<usize>,
+}
+
+impl Problem {
+    /// Opens a file in any supported format (by content; plain or gzip-compressed).
+    pub fn read(path: &Path) -> Result<Self, ProblemError> {
+        Self::read_with(path, &ReadOptions::default(), &mut |_, _| {})
+    }
+
+    /// [`read`](Self::read) with options, calling `progress(bytes_parsed, bytes_total)` about
+    /// every 1 % of a g2o or TORO file.
+    pub fn read_with(
+        path: &Path,
+        options: &ReadOptions,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ProblemError> {
+        let (bytes, format) = format::load(path, options.format)?;
+        let parse_error = |error| ReadError::Parse {
+            path: path.to_path_buf(),
+            error,
+        };
+        let model = Self::parse_model(&bytes, format, options, progress).map_err(parse_error)?;
+        Ok(Self {
+            model,
+            format,
+            name: path.display().to_string(),
+        })
+    }
+
+    fn parse_model(
+        bytes: &[u8],
+        format: Format,
+        options: &ReadOptions,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Model, graphopt_types::io::ParseError> {
+        Ok(match format {
+            Format::Bal => Model::Bal(BalProblem::parse_bytes(bytes)?),
+            Format::Toro => Model::Graph(G2oGraph::parse_bytes_with_progress(
+                bytes,
+                &toro::tags(),
+                progress,
+            )?),
+            Format::G2o if options.create_missing_vertices => {
+                let o = G2oReadOptions {
+                    create_missing_vertices: true,
+                };
+                Model::Graph(G2oGraph::parse_bytes_with(bytes, &Tags::standard(), o)?)
+            }
+            Format::G2o => Model::Graph(G2oGraph::parse_bytes_with_progress(
+                bytes,
+                &Tags::standard(),
+                progress,
+            )?),
+        })
+    }
+
+    /// Parses in-memory text (`format` detected when `None`); `name` names it in messages.
+    pub fn parse(bytes: &[u8], format: Option<Format>, name: &str) -> Result<Self, ProblemError> {
+        let format = format.unwrap_or_else(|| Format::detect(bytes));
+        let model = Self::parse_model(bytes, format, &ReadOptions::default(), &mut |_, _| {})
+            .map_err(|error| ReadError::Parse {
+                path: name.into(),
+                error,
+            })?;
+        Ok(Self {
+            model,
+            format,
+            name: name.to_string(),
+        })
+    }
+
+    /// A problem from a graph built in code (written as g2o).
+    pub fn from_graph(graph: G2oGraph, name: &str) -> Self {
+        Self {
+            model: Model::Graph(graph),
+            format: Format::G2o,
+            name: name.to_string(),
+        }
+    }
+
+    /// A problem from a BAL problem built in code.
+    pub fn from_bal(bal: BalProblem, name: &str) -> Self {
+        Self {
+            model: Model::Bal(bal),
+            format: Format::Bal,
+            name: name.to_string(),
+        }
+    }
+
+    /// The format it was read in (and is written in).
+    pub fn format(&self) -> Format {
+        self.format
+    }
+
+    /// Writes in `format` from now on (g2o and TORO share their graphs; BAL stays BAL).
+    pub fn set_format(&mut self, format: Format) -> Result<(), ProblemError> {
+        match (&self.model, format) {
+            (Model::Graph(_), Format::G2o | Format::Toro) | (Model::Bal(_), Format::Bal) => {
+                self.format = format;
+                Ok(())
+            }
+            _ => Err(ProblemError::Unsupported(format!(
+                "{}: a {} problem cannot be written as {format}",
+                self.name, self.format
+            ))),
+        }
+    }
+
+    /// The name used in messages (the path it was read from).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// What it holds.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// What it holds, mutably.
+    pub fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
+    }
+
+    /// What it holds, by value.
+    pub fn into_model(self) -> Model {
+        self.model
+    }
+
+    /// The graph.
+    pub fn graph(&self) -> &Graph {
+        match &self.model {
+            Model::Graph(g) => &g.graph,
+            Model::Bal(p) => &p.graph,
+        }
+    }
+
+    /// The graph, mutably.
+    pub fn graph_mut(&mut self) -> &mut Graph {
+        match &mut self.model {
+            Model::Graph(g) => &mut g.graph,
+            Model::Bal(p) => &mut p.graph,
+        }
+    }
+
+    /// The id of a vertex: its file id, or in BAL problems the camera or point index.
+    pub fn id_of(&self, v: AnyVertexId) -> i64 {
+        match &self.model {
+            Model::Graph(g) => g.file_ids[v.index()],
+            Model::Bal(p) => bal_index(p, v) as i64,
+        }
+    }
+
+    /// The vertex an id names: a file id, or in BAL problems a camera index.
+    pub fn vertex_of(&self, id: i64) -> Option<AnyVertexId> {
+        match &self.model {
+            Model::Graph(g) => g.by_id.get(&id).copied(),
+            Model::Bal(p) => usize::try_from(id)
+                .ok()
+                .and_then(|i| p.cameras.get(i))
+                .map(|c| c.untyped()),
+        }
+    }
+
+    fn vertices_of(&self, ids: &[i64], what: &str) -> Result<Vec<AnyVertexId>, ProblemError> {
+        ids.iter()
+            .map(|&id| {
+                self.vertex_of(id).ok_or_else(|| ProblemError::UnknownId {
+                    what: what.to_string(),
+                    id,
+                    kind: self.id_kind(),
+                    name: self.name.clone(),
+                })
+            })
+            .collect()
+    }
+
+    fn id_kind(&self) -> &'static str {
+        match self.model {
+            Model::Graph(_) => "vertex",
+            Model::Bal(_) => "camera",
+        }
+    }
+
+    /// Holds the vertices with these ids fixed (`what` names the request in errors, e.g.
+    /// `--fix`).
+    pub fn fix(&mut self, ids: &[i64], what: &str) -> Result<(), ProblemError> {
+        for v in self.vertices_of(ids, what)? {
+            self.graph_mut().set_fixed(v, true);
+        }
+        Ok(())
+    }
+
+    /// Whether this is bundle adjustment: a BAL problem, or projection edges in a g2o graph.
+    pub fn is_bundle_adjustment(&self) -> bool {
+        use graphopt_types::{EdgeProjectXYZ2UV, EdgeProjectXYZ2UVU};
+        match &self.model {
+            Model::Bal(_) => true,
+            Model::Graph(g) => {
+                !g.graph.edges_of::<EdgeProjectXYZ2UV, 2, 9>().is_empty()
+                    || !g.graph.edges_of::<EdgeProjectXYZ2UVU, 3, 9>().is_empty()
+            }
+        }
+    }
+
+    /// The solver policy: the Schur complement for bundle adjustment, sparse Cholesky
+    /// otherwise.
+    pub fn default_solver(&self) -> SolverKind {
+        if self.is_bundle_adjustment() {
+            SolverKind::Schur
+        } else {
+            SolverKind::Cholesky
+        }
+    }
+
+    /// The gauge policy: BAL scenes float ([`Gauge::Free`]), as in Ceres and GTSAM; every
+    /// other graph gets one pose fixed when nothing anchors it ([`Gauge::FixOne`]).
+    pub fn default_gauge(&self) -> Gauge {
+        match self.model {
+            Model::Bal(_) => Gauge::Free,
+            Model::Graph(_) => Gauge::FixOne,
+        }
+    }
+
+    /// Marks the vertices the Schur complement eliminates: the points of bundle adjustment
+    /// and the landmarks of g2o graphs (BAL points are marked when read).
+    fn mark_eliminated(&mut self) {
+        use graphopt_types::{VertexPointXY, VertexPointXYZ};
+        if let Model::Graph(g) = &mut self.model {
+            for id in g.graph.vertex_ids_of::<VertexPointXYZ>() {
+                g.graph.set_marginalized(id, true);
+            }
+            for id in g.graph.vertex_ids_of::<VertexPointXY>() {
+                g.graph.set_marginalized(id, true);
+            }
+        }
+    }
+
+    /// Applies a gauge rule: with [`Gauge::FixOne`] and nothing anchoring the graph, fixes the
+    /// pose with the smallest id ([`gauge_vertex`]) and returns its id.
+    pub fn apply_gauge(&mut self, gauge: Gauge) -> Option<i64> {
+        if gauge != Gauge::FixOne || is_anchored(self.graph()) {
+            return None;
+        }
+        let v = gauge_vertex(self.graph(), |v| self.id_of(v))?;
+        self.graph_mut().set_fixed(v, true);
+        Some(self.id_of(v))
+    }
+
+    /// Chooses the starting estimate (g2o and TORO graphs; see [`graphopt_types::init::start`]).
+    /// BAL problems keep theirs (`Ok(None)`) under [`Guess::Auto`] and [`Guess::None`]; an
+    /// explicit guess on one is an error.
+    pub fn start(&mut self, guess: Guess) -> Result<Option<StartReport>, ProblemError> {
+        let Model::Graph(g) = &mut self.model else {
+            return match guess {
+                Guess::Auto | Guess::None => Ok(None),
+                _ => Err(ProblemError::Unsupported(format!(
+                    "{}: the initial guess ({guess}) is for pose graphs, not BAL problems",
+                    self.name
+                ))),
+            };
+        };
+        graphopt_types::init::start(&mut g.graph, guess)
+            .map(Some)
+            .map_err(|source| ProblemError::Guess {
+                name: self.name.clone(),
+                source,
+            })
+    }
+
+    /// Sets a robust kernel on every edge, or only on non-sequential ones; returns how many
+    /// edges got it.
+    pub fn set_robust(&mut self, robust: &Robust) -> usize {
+        let non_seq = robust.non_sequential;
+        let ids: Vec<i64> = if non_seq {
+            (0..self.graph().num_vertices())
+                .map(|v| self.id_of(self.graph().any_vertex(v).expect("in range")))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        self.graph_mut()
+            .set_robust_kernel_where(Some(robust.kernel.clone()), |vs| {
+                !non_seq || (vs.len() >= 2 && (ids[vs[0].index()] - ids[vs[1].index()]).abs() != 1)
+            })
+    }
+
+    /// The core optimizer's options for these settings (solver and gauge by the policy when
+    /// not given).
+    pub fn options(&self, settings: &Settings) -> Options {
+        Options {
+            algorithm: settings.algorithm,
+            solver: settings.solver.unwrap_or_else(|| self.default_solver()),
+            precision: settings.precision,
+            lm_schedule: settings.lm_schedule,
+            max_iterations: settings.max_iterations,
+            relative_tolerance: settings.relative_tolerance,
+            gradient_tolerance: settings.gradient_tolerance,
+            step_tolerance: settings.step_tolerance,
+            gauge: settings.gauge.unwrap_or_else(|| self.default_gauge()),
+            ..Options::default()
+        }
+    }
+
+    /// Optimizes in place: gauge, initial guess, robust kernels, solver (see the crate docs),
+    /// then the optimizer; `observer` sees each step as it happens.
+    pub fn optimize(
+        &mut self,
+        settings: &Settings,
+        observer: impl FnMut(&Event) + Send + 'static,
+    ) -> Result<Outcome, ProblemError> {
+        let observer = Arc::new(Mutex::new(observer));
+        let notify = |e: Event| {
+            if let Ok(mut f) = observer.lock() {
+                f(&e);
+            }
+        };
+        let options = self.options(settings);
+        let gauge_fixed = self.apply_gauge(options.gauge);
+        if let Some(id) = gauge_fixed {
+            notify(Event::GaugeFixed(id));
+        }
+        let start = self.start(settings.guess)?;
+        if let Some(r) = &start {
+            notify(Event::Start(r.clone()));
+        }
+        let robust_edges = match &settings.robust {
+            Some(r) => {
+                let edges = self.set_robust(r);
+                notify(Event::Robust {
+                    kernel: r.kernel.name().to_string(),
+                    edges,
+                    total: self.graph().num_edges(),
+                });
+                edges
+            }
+            None => 0,
+        };
+        if options.solver == SolverKind::Schur {
+            self.mark_eliminated();
+        }
+        let forward = observer.clone();
+        let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
+            if let Ok(mut f) = forward.lock() {
+                f(&Event::Iteration(*s));
+            }
+        });
+        let name = self.name.clone();
+        let mut summary = optimizer
+            .optimize(self.graph_mut())
+            .map_err(|source| ProblemError::Optimize { name, source })?;
+        // The time to converge includes computing the start.
+        summary.seconds += start.as_ref().map_or(0.0, |s| s.seconds);
+        Ok(Outcome {
+            summary,
+            gauge_fixed,
+            start,
+            robust_edges,
+        })
+    }
+
+    /// Marginal covariances of the vertices with these ids at the current estimate, in each
+    /// vertex's tangent (`oplus`) coordinates ([`graphopt_core::marginals`]).
+    pub fn marginals(&self, ids: &[i64]) -> Result<Vec<DMatrix<f64>>, ProblemError> {
+        let vs = self.vertices_of(ids, "marginals of")?;
+        graphopt_core::marginals::covariances(self.graph(), &vs, &[])
+            .map(|c| c.blocks)
+            .map_err(|source| ProblemError::Marginals {
+                name: self.name.clone(),
+                source,
+            })
+    }
+
+    /// The text of the problem in its format.
+    pub fn to_text(&self) -> Result<WrittenText, ProblemError> {
+        match (&self.model, self.format) {
+            (Model::Graph(g), Format::Toro) => Ok(WrittenText {
+                text: toro::to_text(g)
+                    .map_err(|e| ProblemError::Unsupported(format!("{}: {e}", self.name)))?,
+                unwritten_edges: 0,
+            }),
+            (Model::Graph(g), _) => {
+                let (text, unwritten_edges) = g.to_text(&Tags::standard());
+                Ok(WrittenText {
+                    text,
+                    unwritten_edges,
+                })
+            }
+            (Model::Bal(p), _) => Ok(WrittenText {
+                text: p.to_text().ok_or_else(|| {
+                    ProblemError::Unsupported(format!(
+                        "{}: this BAL problem's observations cannot be written back",
+                        self.name
+                    ))
+                })?,
+                unwritten_edges: 0,
+            }),
+        }
+    }
+
+    /// Writes the problem in its format, atomically (a failed write leaves any existing file
+    /// intact); returns the number of edges whose type the format cannot hold (not written).
+    pub fn write(&self, path: &Path) -> Result<usize, ProblemError> {
+        let w = self.to_text()?;
+        write_atomic(path, w.text.as_bytes())?;
+        Ok(w.unwritten_edges)
+    }
+
+    /// Counts, components, fixed vertices, gauge and solver policy, chi2.
+    pub fn describe(&self) -> Description {
+        let graph = self.graph();
+        let fixed = (0..graph.num_vertices())
+            .filter_map(|v| graph.any_vertex(v))
+            .filter(|&v| graph.is_fixed(v))
+            .map(|v| self.id_of(v))
+            .collect();
+        let (skipped, behind) = match &self.model {
+            Model::Graph(g) => (
+                g.skipped.iter().map(|(t, n)| (t.clone(), *n)).collect(),
+                None,
+            ),
+            Model::Bal(p) => (Vec::new(), Some(p.num_behind())),
+        };
+        Description {
+            format: self.format,
+            vertex_counts: graph.vertex_counts(),
+            edge_counts: graph.edge_counts(),
+            skipped,
+            components: graph.connected_components().len(),
+            fixed,
+            anchored: is_anchored(graph),
+            default_gauge: self.default_gauge(),
+            default_solver: self.default_solver(),
+            chi2: graph.chi2(),
+            behind,
+        }
+    }
+}
+
+/// The text of a problem and what it left out.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WrittenText {
+    /// The file's content.
+    pub text: String,
+    /// Edges whose type the format cannot hold (not written).
+    pub unwritten_edges: usize,
+}
+
+/// BAL: the camera index of a camera, or the point index of a point.
+fn bal_index(p: &BalProblem, v: AnyVertexId) -> usize {
+    let i = v.index();
+    let nc = p.cameras.len();
+    // BAL files list the cameras, then the points: insertion order is the index.
+    if p.cameras.get(i).is_some_and(|c| c.index() == i) {
+        return i;
+    }
+    if i >= nc && p.points.get(i - nc).is_some_and(|q| q.index() == i) {
+        return i - nc;
+    }
+    match p.cameras.iter().position(|c| c.index() == i) {
+        Some(c) => c,
+        None => p.points.iter().position(|q| q.index() == i).unwrap_or(i),
+    }
+}
