@@ -20,6 +20,7 @@ from ._graphopt import (
     Summary,
     parse,
     read,
+    simulate,
 )
 
 __all__ = [
@@ -31,5 +32,6 @@ __all__ = [
     "Summary",
     "parse",
     "read",
+    "simulate",
 ]
 __version__ = "0.1.0"

@@ -112,3 +112,6 @@ def read(path: PathLike, format: Optional[Literal["g2o", "toro", "bal"]] = None)
 
 def parse(text: str, format: Optional[Literal["g2o", "toro", "bal"]] = None, name: str = "<text>") -> Problem:
     """Parse text in any supported format."""
+
+def simulate(world: Literal["2d", "sphere", "grid"] = "sphere", seed: int = 0) -> Problem:
+    """A simulated world with noisy measurements (as `graphopt simulate` writes)."""

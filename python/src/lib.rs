@@ -465,7 +465,6 @@ fn short(name: &str) -> &str {
     name.rsplit("::").next().unwrap_or(name)
 }
 
-
 #[pymethods]
 impl Problem {
     /// An empty graph, to be built with `add_vertex` and `add_edge` (written as g2o).
@@ -818,7 +817,13 @@ impl Problem {
                 let m = square::<6>(info(6)?, &w)?;
                 let g = self.g2o()?;
                 let offset_id = identity_offset(g);
-                self.add(EdgeSE3Prior::new(a, z, m, offset_id, SE3::identity()))
+                self.add(EdgeSE3Prior::new(
+                    a,
+                    z,
+                    m,
+                    offset_id,
+                    SE3::<f64>::identity(),
+                ))
             }
             "se3_xyz" => {
                 let (a, b) = (self.handle(ids[0], &w)?, self.handle(ids[1], &w)?);
@@ -832,7 +837,7 @@ impl Problem {
                     Vector3::new(x, y, z),
                     m,
                     offset_id,
-                    SE3::identity(),
+                    SE3::<f64>::identity(),
                 ))
             }
             "xyz" => {
@@ -916,7 +921,7 @@ impl Problem {
 /// The parameter id of an identity `PARAMS_SE3OFFSET` (defined on first use), so that priors
 /// and landmark edges built from Python write readable g2o files.
 fn identity_offset(g: &mut G2oGraph) -> i64 {
-    let identity = SE3::identity().to_vector_qt().to_vec();
+    let identity = SE3::<f64>::identity().to_vector_qt().to_vec();
     if let Some((&id, _)) = g
         .context
         .params
@@ -926,7 +931,7 @@ fn identity_offset(g: &mut G2oGraph) -> i64 {
         return id;
     }
     let id = g.context.params.keys().next_back().map_or(0, |k| k + 1);
-    set_se3_offset(g, id, &SE3::identity());
+    set_se3_offset(g, id, &SE3::<f64>::identity());
     id
 }
 
@@ -971,12 +976,43 @@ fn parse(py: Python<'_>, text: &str, format: Option<&str>, name: &str) -> PyResu
     Ok(Problem { inner })
 }
 
+/// A simulated world with noisy measurements, the one `graphopt simulate` writes: "2d" (a
+/// Manhattan-style trajectory with loop closures), "sphere" or "grid" (3D pose graphs).
+#[pyfunction]
+#[pyo3(signature = (world = "sphere", seed = 0))]
+fn simulate(world: &str, seed: u64) -> PyResult<Problem> {
+    use graphopt_types::sim::{world2d, world3d};
+    let (graph, name) = match world {
+        "2d" => (
+            world2d::World2d::simulate(&world2d::World2dConfig::default(), seed).graph,
+            "simulated-2d",
+        ),
+        "sphere" => (
+            world3d::sphere(&world3d::Sphere3dConfig::default(), seed).graph,
+            "simulated-sphere",
+        ),
+        "grid" => (
+            world3d::grid(&world3d::Grid3dConfig::default(), seed).graph,
+            "simulated-grid",
+        ),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown world '{other}': expected 2d, sphere or grid"
+            )))
+        }
+    };
+    Ok(Problem {
+        inner: Inner::from_graph(graph, name),
+    })
+}
+
 /// The graphopt extension module.
 #[pymodule]
 fn _graphopt(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(parse, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_class::<Problem>()?;
     m.add_class::<Summary>()?;
     m.add("GraphoptError", py.get_type::<GraphoptError>())?;
