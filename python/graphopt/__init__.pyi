@@ -47,6 +47,10 @@ class Summary:
     solver_details: str
     unknowns: int
     gauge_fixed: Optional[int]
+    start: str
+    file_chi2: float
+    start_chi2: float
+    start_seconds: float
     guess_vertices: int
     robust_edges: int
     per_iteration: List[Dict[str, Union[int, float, bool]]]
@@ -77,13 +81,17 @@ class Problem:
         solver: Optional[Literal["cholesky", "dense", "pcg", "schur"]] = None,
         precision: Literal["mixed", "double"] = "mixed",
         gauge: Optional[Literal["fix-one", "anchored", "free"]] = None,
-        relative_tolerance: float = 1e-10,
+        relative_tolerance: Optional[float] = None,
+        gradient_tolerance: Optional[float] = None,
+        parameter_tolerance: Optional[float] = None,
+        lm_schedule: Optional[str] = None,
         fix: Optional[Sequence[int]] = None,
     ) -> Summary:
         """Optimize in place with the command line's defaults and policy.
 
         robust: "NAME[:WIDTH]" (huber, cauchy, ...); guess: "auto" (the command line's
-        default), None, "global" or "spanning-tree"; solver None: Schur complement for
+        default: the global initialization when its chi2 is lower than the file's), "none"
+        (or None), "global" or "spanning-tree"; tolerances and lm_schedule None: the library's; solver None: Schur complement for
         bundle adjustment, sparse Cholesky otherwise; gauge None: one pose fixed when
         nothing anchors the graph (BAL: free)."""
     def write(self, path: PathLike) -> int:
@@ -107,7 +115,8 @@ class Problem:
     def marginals(self, ids: Sequence[int]) -> Dict[int, npt.NDArray[np.float64]]:
         """Covariance blocks in each vertex's tangent (oplus) coordinates."""
 
-def read(path: PathLike, format: Optional[Literal["g2o", "toro", "bal"]] = None) -> Problem:
+def read(path: PathLike, format: Optional[Literal["g2o", "toro", "bal"]] = None,
+         create_missing_vertices: bool = False) -> Problem:
     """Read a file in any supported format (detected by content; plain or gzip)."""
 
 def parse(text: str, format: Optional[Literal["g2o", "toro", "bal"]] = None, name: str = "<text>") -> Problem:

@@ -242,7 +242,15 @@ pub struct Summary {
     unknowns: usize,
     /// The id fixed to remove the gauge freedom, if any.
     gauge_fixed: Option<i64>,
-    /// Vertices set by the initial guess (0 without one).
+    /// Which estimate the iterations started from: file, global or spanning-tree.
+    start: String,
+    /// chi2 of the file's estimate, and of the start (`initial_chi2` equals `start_chi2`).
+    file_chi2: f64,
+    /// chi2 the iterations started from.
+    start_chi2: f64,
+    /// Seconds spent choosing the start (included in `seconds`).
+    start_seconds: f64,
+    /// Vertices set by the initial guess (0 when starting from the file).
     guess_vertices: usize,
     /// Edges that got the robust kernel.
     robust_edges: usize,
@@ -296,7 +304,15 @@ fn summary(py: Python<'_>, o: &graphopt_problem::Outcome) -> PyResult<Summary> {
         solver_details: s.solver_details.clone(),
         unknowns: s.unknowns,
         gauge_fixed: o.gauge_fixed,
-        guess_vertices: o.guess.map_or(0, |g| g.vertices_set),
+        start: o
+            .start
+            .as_ref()
+            .map_or("file", |r| r.start.as_str())
+            .to_string(),
+        file_chi2: o.start.as_ref().map_or(s.initial_chi2, |r| r.file_chi2),
+        start_chi2: o.start.as_ref().map_or(s.initial_chi2, |r| r.start_chi2),
+        start_seconds: o.start.as_ref().map_or(0.0, |r| r.seconds),
+        guess_vertices: o.start.as_ref().map_or(0, |r| r.vertices_set),
         robust_edges: o.robust_edges,
         per_iteration,
         phase_seconds: phases.unbind(),
@@ -542,7 +558,8 @@ impl Problem {
     #[pyo3(signature = (
         algorithm = "lm", max_iterations = 100, robust = None, robust_non_sequential = false,
         guess = "auto", solver = None, precision = "mixed", gauge = None,
-        relative_tolerance = 1e-10, fix = None
+        relative_tolerance = None, gradient_tolerance = None, parameter_tolerance = None,
+        lm_schedule = None, fix = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn optimize(
@@ -556,7 +573,10 @@ impl Problem {
         solver: Option<&str>,
         precision: &str,
         gauge: Option<&str>,
-        relative_tolerance: f64,
+        relative_tolerance: Option<f64>,
+        gradient_tolerance: Option<f64>,
+        parameter_tolerance: Option<f64>,
+        lm_schedule: Option<&str>,
         fix: Option<Vec<i64>>,
     ) -> PyResult<Summary> {
         let defaults = Settings::default();
@@ -564,13 +584,18 @@ impl Problem {
             algorithm: parse_enum::<AlgorithmKind>(algorithm)?,
             solver: solver.map(parse_enum::<SolverKind>).transpose()?,
             precision: parse_enum::<SolverPrecision>(precision)?,
+            lm_schedule: match lm_schedule {
+                Some(l) => parse_enum::<graphopt_problem::LmSchedule>(l)?,
+                None => defaults.lm_schedule,
+            },
             max_iterations,
-            relative_tolerance,
+            relative_tolerance: relative_tolerance.unwrap_or(defaults.relative_tolerance),
+            gradient_tolerance: gradient_tolerance.unwrap_or(defaults.gradient_tolerance),
+            step_tolerance: parameter_tolerance.unwrap_or(defaults.step_tolerance),
             gauge: gauge.map(parse_enum::<Gauge>).transpose()?,
             guess: match guess {
-                None => None,
-                Some(g) if g.eq_ignore_ascii_case("auto") => defaults.guess,
-                Some(g) => Some(parse_enum::<Guess>(g)?),
+                None => Guess::None,
+                Some(g) => parse_enum::<Guess>(g)?,
             },
             robust: robust
                 .map(|spec| {
@@ -955,11 +980,16 @@ fn camera_id(g: &mut G2oGraph, c: &CameraParameters) -> i64 {
 /// gzip-compressed). Raises `graphopt.ParseError` (with file, line, column, token) on bad
 /// input and `OSError` when the file cannot be read.
 #[pyfunction]
-#[pyo3(signature = (path, format = None))]
-fn read(py: Python<'_>, path: PathBuf, format: Option<&str>) -> PyResult<Problem> {
+#[pyo3(signature = (path, format = None, create_missing_vertices = false))]
+fn read(
+    py: Python<'_>,
+    path: PathBuf,
+    format: Option<&str>,
+    create_missing_vertices: bool,
+) -> PyResult<Problem> {
     let options = graphopt_problem::ReadOptions {
         format: format.map(parse_enum::<Format>).transpose()?,
-        create_missing_vertices: false,
+        create_missing_vertices,
     };
     let inner = py
         .allow_threads(|| Inner::read_with(&path, &options, &mut |_, _| {}))
