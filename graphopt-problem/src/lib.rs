@@ -600,7 +600,6 @@ impl Problem {
             gradient_tolerance: settings.gradient_tolerance,
             step_tolerance: settings.step_tolerance,
             gauge: settings.gauge.unwrap_or_else(|| self.default_gauge()),
-            ..Options::default()
         }
     }
 
