@@ -85,7 +85,8 @@ def test_bal_cameras_are_nine_parameters():
 def test_summary_has_per_iteration_records():
     p = graphopt.parse(SE2_TEXT)
     p.set_estimates("se2", [[0, 0, 0], [0.5, 0.5, 0.0]])
-    s = p.optimize(max_iterations=20)
+    s = p.optimize(max_iterations=20, guess="none")  # from the perturbed estimate
+    assert s.start == "file" and s.start_chi2 == s.initial_chi2 == s.file_chi2
     assert s.iterations == len(s.per_iteration) >= 1
     assert s.initial_chi2 > s.final_chi2
     assert set(s.per_iteration[0]) == {"iteration", "chi2", "lambda", "seconds", "accepted", "trials"}
@@ -104,3 +105,11 @@ def test_marginals_of_a_chain_are_known():
     m = q.marginals([1, 2])
     np.testing.assert_allclose(m[1], np.eye(3) * 0.25, atol=1e-12)
     np.testing.assert_allclose(m[2], np.eye(3) * 0.5, atol=1e-12)
+
+
+def test_the_default_start_is_the_global_initialization_when_it_is_better():
+    p = graphopt.parse(SE2_TEXT)
+    p.set_estimates("se2", [[0, 0, 0], [0.5, 0.5, 0.0]])
+    s = p.optimize()  # guess="auto", as the command line
+    assert s.start == "global" and s.start_chi2 < s.file_chi2
+    assert s.final_chi2 < 1e-20
