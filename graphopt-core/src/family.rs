@@ -9,6 +9,10 @@
 //! adds `ρ(s)` to the returned cost. A family without any kernel runs the plain loop: the
 //! choice is made once per family, not per edge.
 //!
+//! A per-edge weight `w` (set for graduated non-convexity, [`crate::gnc`]) scales the information
+//! of an edge once more, `w·ρ'(s)·Ω`, and its cost to `w·ρ(s)`; `w = 0` takes the edge out of
+//! the objective without changing the structure of `H`.
+//!
 //! With several threads the per-edge products are computed in parallel and added to `H` in edge
 //! order afterwards, so `H`, `b` and chi2 are bit-for-bit the same for any thread count.
 //!
@@ -65,6 +69,14 @@ pub trait EdgeFamily: Send + Sync {
     fn plain_chi2(&self, stores: &VertexStores, parallel: bool) -> f64;
     /// Whether any edge of the family has a robust kernel.
     fn has_robust_kernels(&self) -> bool;
+    /// Sets the weight of every edge (`None`: all 1). `weights.len()` must be [`len`](Self::len).
+    fn set_weights(&mut self, weights: Option<&[f64]>);
+    /// Whether the edges carry weights ([`set_weights`](Self::set_weights)).
+    fn has_weights(&self) -> bool;
+    /// `eᵀ Ω e` of each edge, ignoring kernels and weights, into `out` (`len()` entries).
+    fn squared_errors(&self, stores: &VertexStores, out: &mut [f64], parallel: bool);
+    /// Keeps the edges `e` with `keep[e]` (`len()` entries), in order; drops the others.
+    fn retain_edges(&mut self, keep: &[bool]);
     /// Sets the robust kernel of every edge whose `(global, local)` vertex indices satisfy
     /// `pred` (`None` removes it); returns the number of edges set.
     fn set_robust_kernel_where(
@@ -110,6 +122,8 @@ pub(crate) struct Family<Ed, const E: usize, const D: usize> {
     kernels: Vec<Option<Arc<dyn RobustKernel>>>,
     /// Kernel given to edges added later.
     default_kernel: Option<Arc<dyn RobustKernel>>,
+    /// Weight of each edge; empty when every weight is 1.
+    weights: Vec<f64>,
 }
 
 impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
@@ -120,6 +134,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             scratch: Vec::new(),
             kernels: Vec::new(),
             default_kernel: None,
+            weights: Vec::new(),
         }
     }
     pub(crate) fn push(&mut self, edge: Ed, idx: &[(u32, u32)]) {
@@ -128,6 +143,9 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
         if self.default_kernel.is_some() || !self.kernels.is_empty() {
             self.kernels.resize(self.edges.len() - 1, None);
             self.kernels.push(self.default_kernel.clone());
+        }
+        if !self.weights.is_empty() {
+            self.weights.push(1.0);
         }
     }
     /// Sets the kernel of every edge, and of edges added later.
@@ -213,26 +231,33 @@ fn upper_tr_mul<const E: usize, const D: usize>(
     h
 }
 
-/// [`local_system`] with the IRLS weighting of a robust kernel: `Ω' = ρ'(s)·Ω`, cost `ρ(s)`.
+/// [`local_system`] with the IRLS weighting of a robust kernel and the edge's weight `c`:
+/// `Ω' = c·ρ'(s)·Ω`, cost `c·ρ(s)`.
 #[inline]
 fn robust_local_system<const E: usize, const D: usize>(
     e: &SVector<f64, E>,
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
     kernel: Option<&dyn RobustKernel>,
+    weight: f64,
 ) -> Local<D> {
-    match kernel {
-        None => local_system(e, jac, info),
-        Some(k) => {
-            let oe = info * e;
-            let [rho, w, _] = k.robustify(e.dot(&oe));
-            let oj = (info * jac) * w;
-            Local {
-                h: upper_tr_mul(jac, &oj),
-                b: jac.tr_mul(&(oe * w)),
-                chi2: rho,
-            }
+    let oe = info * e;
+    let (rho, w) = match kernel {
+        None if weight == 1.0 => return local_system(e, jac, info),
+        None => {
+            let s = e.dot(&oe);
+            (weight * s, weight)
         }
+        Some(k) => {
+            let [rho, w, _] = k.robustify(e.dot(&oe));
+            (weight * rho, weight * w)
+        }
+    };
+    let oj = (info * jac) * w;
+    Local {
+        h: upper_tr_mul(jac, &oj),
+        b: jac.tr_mul(&(oe * w)),
+        chi2: rho,
     }
 }
 
@@ -311,19 +336,86 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
     }
 
     fn chi2(&self, stores: &VertexStores, parallel: bool) -> f64 {
-        if self.kernels.is_empty() {
-            self.cost(stores, parallel, |_| None)
-        } else {
-            self.cost(stores, parallel, |e| self.kernels[e].as_deref())
+        match (self.kernels.is_empty(), self.weights.is_empty()) {
+            (true, true) => self.cost(stores, parallel, |_| (None, 1.0)),
+            (false, true) => self.cost(stores, parallel, |e| (self.kernels[e].as_deref(), 1.0)),
+            (true, false) => self.cost(stores, parallel, |e| (None, self.weights[e])),
+            (false, false) => self.cost(stores, parallel, |e| {
+                (self.kernels[e].as_deref(), self.weights[e])
+            }),
         }
     }
 
     fn plain_chi2(&self, stores: &VertexStores, parallel: bool) -> f64 {
-        self.cost(stores, parallel, |_| None)
+        self.cost(stores, parallel, |_| (None, 1.0))
     }
 
     fn has_robust_kernels(&self) -> bool {
         !self.kernels.is_empty()
+    }
+
+    fn set_weights(&mut self, weights: Option<&[f64]>) {
+        self.weights.clear();
+        if let Some(w) = weights {
+            assert_eq!(
+                w.len(),
+                self.edges.len(),
+                "one weight per edge of type {}",
+                std::any::type_name::<Ed>()
+            );
+            if w.iter().any(|&w| w != 1.0) {
+                self.weights.extend_from_slice(w);
+            }
+        }
+    }
+
+    fn has_weights(&self) -> bool {
+        !self.weights.is_empty()
+    }
+
+    fn squared_errors(&self, stores: &VertexStores, out: &mut [f64], parallel: bool) {
+        let st = <Ed::Vertices as VertexSet>::stores(stores);
+        let one = |(e, s): (usize, &mut f64)| {
+            let mut buf = [0u32; 8];
+            let n = self.locals(e, &mut buf);
+            let x = <Ed::Vertices as VertexSet>::fetch(st, &buf[..n]);
+            let err = self.edges[e].error(x);
+            *s = err.dot(&(self.edges[e].information() * err));
+        };
+        let out = &mut out[..self.edges.len()];
+        if parallel {
+            out.par_iter_mut()
+                .enumerate()
+                .with_min_len(CHUNK)
+                .for_each(one);
+        } else {
+            out.iter_mut().enumerate().for_each(one);
+        }
+    }
+
+    fn retain_edges(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.edges.len(), "one flag per edge");
+        let n = Self::n();
+        let mut k = keep.iter();
+        self.edges.retain(|_| *k.next().expect("one flag per edge"));
+        let mut vertices = Vec::with_capacity(self.edges.len() * n);
+        for (e, &kept) in keep.iter().enumerate() {
+            if kept {
+                vertices.extend_from_slice(&self.vertices[e * n..(e + 1) * n]);
+            }
+        }
+        self.vertices = vertices;
+        if !self.kernels.is_empty() {
+            let mut k = keep.iter();
+            self.kernels
+                .retain(|_| *k.next().expect("one flag per edge"));
+            self.compact_kernels();
+        }
+        if !self.weights.is_empty() {
+            let mut k = keep.iter();
+            self.weights
+                .retain(|_| *k.next().expect("one flag per edge"));
+        }
     }
 
     fn set_robust_kernel_where(
@@ -359,11 +451,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
     ) -> f64 {
         let mut scratch = std::mem::take(&mut self.scratch);
         let s = parallel.then_some(&mut scratch);
-        let chi2 = if self.kernels.is_empty() {
-            self.accumulate(stores, layout, acc, s, |_| None)
-        } else {
-            self.accumulate(stores, layout, acc, s, |e| self.kernels[e].as_deref())
-        };
+        let chi2 = self.accumulate_any(stores, layout, acc, s);
         self.scratch = scratch;
         chi2
     }
@@ -374,11 +462,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
         layout: &FamilyLayout,
         acc: &mut Accumulator<'_>,
     ) -> f64 {
-        if self.kernels.is_empty() {
-            self.accumulate(stores, layout, acc, None, |_| None)
-        } else {
-            self.accumulate(stores, layout, acc, None, |e| self.kernels[e].as_deref())
-        }
+        self.accumulate_any(stores, layout, acc, None)
     }
 
     fn as_any(&self) -> &dyn Any {
@@ -390,12 +474,35 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
 }
 
 impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
-    /// `Σ ρ(eᵀ Ω e)` with the kernel of each edge given by `kernel_of` (`ρ(s) = s` for
-    /// `None`), summed per fixed-size chunk and then the chunk sums in order: independent of
-    /// the number of threads.
+    /// [`Self::accumulate`] with the loop chosen once for the family: plain, kernels,
+    /// weights, or both.
+    fn accumulate_any(
+        &self,
+        stores: &VertexStores,
+        layout: &FamilyLayout,
+        acc: &mut Accumulator<'_>,
+        scratch: Option<&mut Vec<Local<D>>>,
+    ) -> f64 {
+        match (self.kernels.is_empty(), self.weights.is_empty()) {
+            (true, true) => self.accumulate(stores, layout, acc, scratch, |_| (None, 1.0)),
+            (false, true) => self.accumulate(stores, layout, acc, scratch, |e| {
+                (self.kernels[e].as_deref(), 1.0)
+            }),
+            (true, false) => {
+                self.accumulate(stores, layout, acc, scratch, |e| (None, self.weights[e]))
+            }
+            (false, false) => self.accumulate(stores, layout, acc, scratch, |e| {
+                (self.kernels[e].as_deref(), self.weights[e])
+            }),
+        }
+    }
+
+    /// `Σ c·ρ(eᵀ Ω e)` with the kernel and weight `c` of each edge given by `kernel_of`
+    /// (`ρ(s) = s` for `None`), summed per fixed-size chunk and then the chunk sums in order:
+    /// independent of the number of threads.
     fn cost<'k, K>(&self, stores: &VertexStores, parallel: bool, kernel_of: K) -> f64
     where
-        K: Fn(usize) -> Option<&'k dyn RobustKernel> + Sync,
+        K: Fn(usize) -> (Option<&'k dyn RobustKernel>, f64) + Sync,
     {
         let st = <Ed::Vertices as VertexSet>::stores(stores);
         let one = |e: usize| {
@@ -405,8 +512,8 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             let err = self.edges[e].error(x);
             let s = err.dot(&(self.edges[e].information() * err));
             match kernel_of(e) {
-                None => s,
-                Some(k) => k.robustify(s)[0],
+                (None, w) => w * s,
+                (Some(k), w) => w * k.robustify(s)[0],
             }
         };
         if parallel {
@@ -431,7 +538,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
     }
 
     /// Linearizes every edge (in parallel into `scratch` when given, else sequentially) with
-    /// the kernel of each edge given by `kernel_of`, adds the local systems to `H` and `b` in
+    /// the kernel and weight of each edge given by `kernel_of`, adds the local systems to `H` and `b` in
     /// edge order and returns the cost `Σ ρ(eᵀ Ω e)`, summed per chunk as in [`Self::cost`].
     fn accumulate<'k, K>(
         &self,
@@ -442,7 +549,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
         kernel_of: K,
     ) -> f64
     where
-        K: Fn(usize) -> Option<&'k dyn RobustKernel> + Sync,
+        K: Fn(usize) -> (Option<&'k dyn RobustKernel>, f64) + Sync,
     {
         let n = Self::n();
         let np = n * (n + 1) / 2;
@@ -456,7 +563,8 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             let x = <Ed::Vertices as VertexSet>::fetch(st, &buf[..n]);
             let edge = &edges[e];
             let (err, jac) = edge.linearize(x);
-            robust_local_system(&err, &jac, edge.information(), kernel_of(e))
+            let (kernel, weight) = kernel_of(e);
+            robust_local_system(&err, &jac, edge.information(), kernel, weight)
         };
         let mut chi2 = 0.0;
         let mut chunk_chi2 = 0.0;

@@ -300,6 +300,75 @@ impl Graph {
         self.families.iter().any(|f| f.has_robust_kernels())
     }
 
+    /// Sets a weight `c ≥ 0` on every edge, in the order of
+    /// [`edge_vertex_lists`](Self::edge_vertex_lists) (family by family, each in insertion
+    /// order): an edge then adds `c·ρ'(s)·JᵀΩJ` to `H` and costs `c·ρ(s)`. `None` sets every
+    /// weight back to 1. The structure of `H` does not change, so a [`System`](crate::System)
+    /// built for this graph stays valid: this is how graduated non-convexity ([`crate::gnc`])
+    /// reweights its stages.
+    ///
+    /// # Panics
+    /// If `weights` does not hold [`num_edges`](Self::num_edges) entries.
+    pub fn set_edge_weights(&mut self, weights: Option<&[f64]>) {
+        match weights {
+            None => self.families.iter_mut().for_each(|f| f.set_weights(None)),
+            Some(w) => {
+                assert_eq!(w.len(), self.num_edges(), "one weight per edge");
+                let mut start = 0;
+                for f in &mut self.families {
+                    let n = f.len();
+                    f.set_weights(Some(&w[start..start + n]));
+                    start += n;
+                }
+            }
+        }
+    }
+
+    /// Whether any edge has a weight other than 1 ([`set_edge_weights`](Self::set_edge_weights)).
+    pub fn has_edge_weights(&self) -> bool {
+        self.families.iter().any(|f| f.has_weights())
+    }
+
+    /// `eᵀ Ω e` of every edge at the current estimate, ignoring kernels and weights, in the
+    /// order of [`edge_vertex_lists`](Self::edge_vertex_lists), into `out` (resized).
+    pub fn edge_squared_errors(&self, out: &mut Vec<f64>) {
+        out.resize(self.num_edges(), 0.0);
+        let parallel = rayon::current_num_threads() > 1;
+        let mut start = 0;
+        for f in &self.families {
+            let n = f.len();
+            f.squared_errors(&self.stores, &mut out[start..start + n], parallel);
+            start += n;
+        }
+    }
+
+    /// The error dimension of every edge, in the order of
+    /// [`edge_vertex_lists`](Self::edge_vertex_lists).
+    pub fn edge_error_dims(&self) -> Vec<usize> {
+        self.families
+            .iter()
+            .flat_map(|f| std::iter::repeat_n(f.error_dim(), f.len()))
+            .collect()
+    }
+
+    /// Removes every edge `k` (in the order of [`edge_vertex_lists`](Self::edge_vertex_lists))
+    /// with `keep[k] == false`; returns how many were removed. The topology changes: a
+    /// [`System`](crate::System) built before is no longer valid.
+    ///
+    /// # Panics
+    /// If `keep` does not hold [`num_edges`](Self::num_edges) entries.
+    pub fn retain_edges(&mut self, keep: &[bool]) -> usize {
+        assert_eq!(keep.len(), self.num_edges(), "one flag per edge");
+        let mut start = 0;
+        for f in &mut self.families {
+            let n = f.len();
+            f.retain_edges(&keep[start..start + n]);
+            start += n;
+        }
+        self.topology_version += 1;
+        keep.iter().filter(|&&k| !k).count()
+    }
+
     /// The current estimate of a vertex.
     pub fn vertex<V: Vertex>(&self, id: VertexId<V>) -> &V {
         &self.stores.get::<V>()[id.local as usize]

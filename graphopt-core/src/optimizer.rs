@@ -257,6 +257,22 @@ impl Optimizer {
     /// Optimizes the graph in place.
     pub fn optimize(&mut self, graph: &mut Graph) -> Result<Summary, OptimizeError> {
         let start = Instant::now();
+        let (mut system, gauge_fixed) = self.prepare(graph)?;
+        let mut summary = self.optimize_system(graph, &mut system)?;
+        summary.gauge_fixed = gauge_fixed;
+        summary.seconds = start.elapsed().as_secs_f64();
+        Ok(summary)
+    }
+
+    /// What [`optimize`](Self::optimize) does before iterating: checks the graph, anchors its
+    /// gauge (returning the vertex fixed for it, if any) and builds the [`System`]: the
+    /// structure of `H` and the solver's symbolic analysis. Run several solves of the same
+    /// topology on it with [`optimize_system`](Self::optimize_system) (as graduated
+    /// non-convexity does, one per stage) to do that work once.
+    pub fn prepare(
+        &mut self,
+        graph: &mut Graph,
+    ) -> Result<(System, Option<AnyVertexId>), OptimizeError> {
         if graph.num_edges() == 0 {
             return Err(OptimizeError::NoEdges);
         }
@@ -269,11 +285,29 @@ impl Optimizer {
             .solver
             .take()
             .unwrap_or_else(|| self.options.solver.build_with(self.options.precision));
-        let solver_name = solver.name().to_string();
-        let mut system = System::new(graph, solver)?;
+        Ok((System::new(graph, solver)?, gauge_fixed))
+    }
+
+    /// Iterates from the graph's current estimate on a system from [`prepare`](Self::prepare)
+    /// for the same graph (edge weights and kernels may have changed since, the topology must
+    /// not). Phase times in the summary are the system's, accumulated since it was built.
+    ///
+    /// # Panics
+    /// If the graph's topology changed since the system was built.
+    pub fn optimize_system(
+        &mut self,
+        graph: &mut Graph,
+        system: &mut System,
+    ) -> Result<Summary, OptimizeError> {
+        let start = Instant::now();
+        assert!(
+            system.structure().is_current(graph),
+            "the graph's topology changed since its system was built"
+        );
+        let solver_name = system.solver().name().to_string();
         let mut chi2 = system.build(graph);
         let initial_robust_chi2 = chi2;
-        let robust = graph.has_robust_kernels();
+        let robust = graph.has_robust_kernels() || graph.has_edge_weights();
         let initial_chi2 = if robust { graph.plain_chi2() } else { chi2 };
         if !chi2.is_finite() {
             return Err(OptimizeError::NonFiniteInitial(chi2));
@@ -294,7 +328,7 @@ impl Optimizer {
                 break;
             }
             let t = Instant::now();
-            let out = self.algorithm.iterate(graph, &mut system, chi2)?;
+            let out = self.algorithm.iterate(graph, system, chi2)?;
             it += 1;
             let prev = chi2;
             chi2 = out.chi2;
@@ -350,7 +384,7 @@ impl Optimizer {
             seconds: start.elapsed().as_secs_f64(),
             per_iteration,
             times,
-            gauge_fixed,
+            gauge_fixed: None,
             unknowns: system.dim(),
             solver: solver_name,
             algorithm: self.algorithm.name().to_string(),

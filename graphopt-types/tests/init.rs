@@ -245,6 +245,7 @@ fn edges_only(g: &G2oGraph) -> String {
 fn edges_only_files_load_and_optimize_with_the_guess() {
     let options = ReadOptions {
         create_missing_vertices: true,
+        ..Default::default()
     };
     // 2D.
     let config = World2dConfig {
@@ -293,6 +294,7 @@ fn created_vertices_respect_fix_lines_and_defined_vertices() {
                 FIX 7\n";
     let options = ReadOptions {
         create_missing_vertices: true,
+        ..Default::default()
     };
     let mut g = G2oGraph::parse_bytes_with(text.as_bytes(), &Tags::standard(), options).unwrap();
     assert_eq!(g.created_vertices, [6, 7]);

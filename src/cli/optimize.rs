@@ -91,6 +91,36 @@ pub struct Args {
     /// each vertex's tangent (oplus) coordinates: in the stats JSON as "marginals", else printed.
     #[arg(long, value_delimiter = ',', value_name = "ID,...")]
     marginals: Vec<i64>,
+    /// Reject outliers by graduated non-convexity, with no width to tune: `tls` (truncated least
+    /// squares, the default for `--gnc` alone) or `gm` (Geman-McClure). Odometry (edges between
+    /// consecutive ids) and priors are known inliers; the inlier threshold of an edge is the
+    /// 0.999 chi-square quantile of its dimension. The stats JSON then reports `rejected_edges`
+    /// (weight < 0.5) and `rejected_edge_ids`; `-o` keeps every edge unless --drop-rejected.
+    #[arg(long, value_name = "LOSS", num_args = 0..=1, default_missing_value = "tls",
+          conflicts_with = "robust_kernel")]
+    gnc: Option<graphopt_core::GncLoss>,
+    /// With --gnc: the inlier threshold of an edge is the chi-square quantile of its dimension
+    /// at this probability (default 0.999).
+    #[arg(long, value_name = "P", requires = "gnc", value_parser = probability)]
+    gnc_probability: Option<f64>,
+    /// With --gnc: write the output without the rejected edges.
+    #[arg(long, requires = "gnc")]
+    drop_rejected: bool,
+    /// Replace each information matrix that is not positive definite by the nearest positive
+    /// definite one (eigenvalues raised to at least 1e-6 of the largest) instead of stopping
+    /// with an error; `-o` writes the repaired matrices, the stats report `repaired_information`.
+    #[arg(long)]
+    repair_information: bool,
+}
+
+/// `--gnc-probability`: a probability strictly between 0 and 1.
+fn probability(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(p) if p > 0.0 && p < 1.0 => Ok(p),
+        _ => Err(format!(
+            "expected a probability strictly between 0 and 1, found '{s}'"
+        )),
+    }
 }
 
 /// File formats `optimize` reads.
@@ -118,9 +148,15 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
         Some(path) => {
             let t = Instant::now();
             let g = if creates_vertices(args.guess) {
-                read_for_guess(path, args.quiet)?
+                read_for_guess(path, args)?
             } else {
-                super::progress::read_graph(path)?
+                super::progress::read_graph_with(
+                    path,
+                    graphopt_types::io::g2o::ReadOptions {
+                        repair_information: args.repair_information,
+                        ..Default::default()
+                    },
+                )?
             };
             if !args.quiet {
                 eprintln!(
@@ -132,6 +168,20 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
                 );
                 for (tag, n) in &g.skipped {
                     eprintln!("warning: skipped {n} line(s) with unknown tag {tag}");
+                }
+                if !g.repaired_information.is_empty() {
+                    let first: Vec<String> = g
+                        .repaired_information
+                        .iter()
+                        .take(5)
+                        .map(|l| l.to_string())
+                        .collect();
+                    eprintln!(
+                        "note: repaired {} information matrices that were not positive definite (lines {}{})",
+                        g.repaired_information.len(),
+                        first.join(", "),
+                        if g.repaired_information.len() > 5 { ", ..." } else { "" }
+                    );
                 }
             }
             Ok((g, path.display().to_string()))
@@ -154,6 +204,12 @@ fn load(args: &Args) -> Result<(G2oGraph, String), Failure> {
 fn run_inner(args: &Args) -> Result<(), Failure> {
     if let Some(path) = &args.input {
         if input_format(args, path)? == Format::Bal {
+            if args.gnc.is_some() || args.repair_information {
+                return Err((
+                    super::EXIT_USAGE,
+                    "--gnc and --repair-information work on g2o graphs, not on BAL problems".into(),
+                ));
+            }
             return run_bal(args, path);
         }
     }
@@ -216,14 +272,53 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
         .plot
         .as_ref()
         .map(|_| super::plot::MapView::new(&g, super::plot::Projection::Xy));
-    let summary = optimize_and_report(args, options, &mut g.graph, &name, Some(&start))?;
+    let (summary, gnc) = match args.gnc {
+        Some(loss) => {
+            let (summary, gnc) = gnc_and_report(args, options, loss, &mut g, &name)?;
+            (summary, Some(gnc))
+        }
+        None => (
+            optimize_and_report(args, options, &mut g.graph, &name, Some(&start))?,
+            None,
+        ),
+    };
     let marginals = marginals_json(&g, &args.marginals, &name)?;
     if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
         let text = serde_json::to_string_pretty(m).expect("json");
         println!("marginal covariances: {text}");
     }
-    write_stats(args, &g.graph, &summary, Some(&start), marginals)?;
+    let mut extra = serde_json::Map::new();
+    if let Some(m) = marginals {
+        extra.insert("marginals".into(), m);
+    }
+    if args.repair_information {
+        extra.insert(
+            "repaired_information".into(),
+            serde_json::json!(g.repaired_information.len()),
+        );
+        extra.insert(
+            "repaired_information_lines".into(),
+            serde_json::json!(g.repaired_information),
+        );
+    }
+    if let Some(gnc) = &gnc {
+        for (k, v) in gnc_json(&g, gnc) {
+            extra.insert(k, v);
+        }
+    }
+    write_stats(args, &g.graph, &summary, Some(&start), extra)?;
     if let Some(path) = &args.output {
+        if let (Some(gnc), true) = (&gnc, args.drop_rejected) {
+            let keep: Vec<bool> = gnc
+                .weights
+                .iter()
+                .map(|&w| w >= graphopt_core::gnc::REJECTED_BELOW)
+                .collect();
+            let dropped = g.graph.retain_edges(&keep);
+            if !args.quiet {
+                eprintln!("--drop-rejected: writing without the {dropped} rejected edges");
+            }
+        }
         write_output(&g, path, args.quiet)?;
     }
     if let (Some(path), Some(before)) = (&args.plot, &plot_before) {
@@ -373,17 +468,105 @@ fn marginals_json(
     Ok(Some(serde_json::Value::Object(map)))
 }
 
+/// `--gnc`: graduated non-convexity with odometry (consecutive file ids) and priors as known
+/// inliers; prints the iterations as `optimize` does, then what was rejected.
+fn gnc_and_report(
+    args: &Args,
+    options: Options,
+    loss: graphopt_core::GncLoss,
+    g: &mut G2oGraph,
+    name: &str,
+) -> Result<(Summary, graphopt_core::GncSummary), Failure> {
+    let quiet = args.quiet;
+    let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
+        if !quiet {
+            println!(
+                "iteration {:>4}  chi2 {:>20.6}  lambda {:>10.3e}  time {:>8.4} s{}",
+                s.iteration,
+                s.chi2,
+                s.lambda,
+                s.seconds,
+                if s.accepted { "" } else { "  (rejected)" }
+            );
+        }
+    });
+    let mut gnc_options = graphopt_core::GncOptions {
+        loss,
+        ..Default::default()
+    };
+    if let Some(p) = args.gnc_probability {
+        gnc_options.inlier_probability = p;
+    }
+    let ids = &g.file_ids;
+    let gnc = optimizer
+        .optimize_gnc(
+            &mut g.graph,
+            &gnc_options,
+            graphopt_core::gnc::sequential_inliers(ids),
+        )
+        .map_err(|e| (EXIT_OPTIMIZE, format!("{name}: {e}")))?;
+    let summary = gnc.summary.clone();
+    if !args.quiet {
+        let known = gnc.known_inlier.iter().filter(|&&k| k).count();
+        println!(
+            "{}: gnc {} {} after {} stages ({} iterations, {} + {}): rejected {} of {} edges ({} known inliers); chi2 {:.6} -> {:.6}, weighted {:.6}, in {:.3} s",
+            name,
+            loss,
+            gnc.stop.as_str(),
+            gnc.stages,
+            summary.iterations,
+            summary.algorithm,
+            summary.solver,
+            gnc.rejected().len(),
+            gnc.weights.len(),
+            known,
+            summary.initial_chi2,
+            summary.final_chi2,
+            summary.final_robust_chi2,
+            summary.seconds
+        );
+    }
+    Ok((summary, gnc))
+}
+
+/// The stats fields of a GNC run: `rejected_edges` (count), `rejected_edge_ids` (`[id_i, id_j]`
+/// file ids of each rejected edge, in file order of edge types) and `gnc` (loss, stages, ...).
+fn gnc_json(g: &G2oGraph, gnc: &graphopt_core::GncSummary) -> Vec<(String, serde_json::Value)> {
+    let rejected = gnc.rejected();
+    let lists: Vec<Vec<graphopt_core::AnyVertexId>> = g.graph.edge_vertex_lists().collect();
+    let ids: Vec<Vec<i64>> = rejected
+        .iter()
+        .map(|&k| lists[k].iter().map(|v| g.file_ids[v.index()]).collect())
+        .collect();
+    vec![
+        ("rejected_edges".into(), serde_json::json!(rejected.len())),
+        ("rejected_edge_ids".into(), serde_json::json!(ids)),
+        (
+            "gnc".into(),
+            serde_json::json!({
+                "loss": gnc.loss.as_str(),
+                "stages": gnc.stages,
+                "stop": gnc.stop.as_str(),
+                "mu": gnc.mu,
+                "known_inliers": gnc.known_inlier.iter().filter(|&&k| k).count(),
+                "stage_iterations": gnc.stage_iterations,
+                "readmitted": gnc.readmitted,
+            }),
+        ),
+    ]
+}
+
 fn write_stats(
     args: &Args,
     graph: &graphopt_core::Graph,
     summary: &Summary,
     start: Option<&StartReport>,
-    marginals: Option<serde_json::Value>,
+    extra: serde_json::Map<String, serde_json::Value>,
 ) -> Result<(), Failure> {
     if let Some(path) = &args.stats {
         let mut json = stats_json(graph, summary, start);
-        if let Some(m) = marginals {
-            json["marginals"] = m;
+        for (k, v) in extra {
+            json[k] = v;
         }
         write_atomic(
             path,
@@ -437,7 +620,7 @@ fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
         ..stopping(args)
     };
     let summary = optimize_and_report(args, options, &mut p.graph, &name, None)?;
-    write_stats(args, &p.graph, &summary, None, None)?;
+    write_stats(args, &p.graph, &summary, None, serde_json::Map::new())?;
     if let Some(out) = &args.output {
         p.write(out).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
         if !args.quiet {
@@ -448,9 +631,11 @@ fn run_bal(args: &Args, path: &Path) -> Result<(), Failure> {
 }
 
 /// `--guess`: reads `path` creating the vertices that edges refer to but no line defines.
-fn read_for_guess(path: &Path, quiet: bool) -> Result<G2oGraph, Failure> {
+fn read_for_guess(path: &Path, args: &Args) -> Result<G2oGraph, Failure> {
+    let quiet = args.quiet;
     let options = graphopt_types::io::g2o::ReadOptions {
         create_missing_vertices: true,
+        repair_information: args.repair_information,
     };
     let g = G2oGraph::read_with(path, options).map_err(|e| (EXIT_INPUT, e.to_string()))?;
     if !g.created_vertices.is_empty() && !quiet {

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use graphopt_types::sim::world2d::{World2d, World2dConfig};
 use graphopt_types::sim::world3d::{self, Grid3dConfig, Sphere3dConfig};
 
+use graphopt_types::io::write_atomic;
+
 use super::{Failure, EXIT_OUTPUT};
 
 #[derive(clap::Subcommand)]
@@ -70,10 +72,15 @@ pub struct ThreeD {
     /// Random seed (the same seed gives the same world).
     #[arg(long, default_value_t = 42)]
     seed: u64,
+    /// False loop closures to add, as a fraction of the genuine ones (random pose pairs,
+    /// random measurements, the information of a true closure).
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    outliers: f64,
     /// Output file (g2o).
     #[arg(short = 'o', long, default_value = "simulated-3d.g2o")]
     output: PathBuf,
-    /// Also write the true poses here (g2o vertices only).
+    /// Also write the true poses here (g2o vertices), and one `# FALSE_EDGE i j` comment line
+    /// per false loop closure.
     #[arg(long)]
     ground_truth: Option<PathBuf>,
 }
@@ -86,13 +93,15 @@ pub struct TwoD {
     /// Random seed (the same seed gives the same world).
     #[arg(long, default_value_t = 42)]
     seed: u64,
-    /// Fraction of false loop closures to add (relative to the genuine ones).
-    #[arg(long, default_value_t = 0.0)]
+    /// False loop closures to add, as a fraction of the genuine ones (random pose pairs,
+    /// random measurements, the information of a true closure).
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
     outliers: f64,
     /// Output file (g2o).
     #[arg(short = 'o', long, default_value = "simulated-2d.g2o")]
     output: PathBuf,
-    /// Also write the true poses here (g2o vertices only).
+    /// Also write the true poses here (g2o vertices), and one `# FALSE_EDGE i j` comment line
+    /// per false loop closure.
     #[arg(long)]
     ground_truth: Option<PathBuf>,
 }
@@ -124,6 +133,7 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
                     &Sphere3dConfig {
                         rings: a.rings.max(2),
                         poses_per_ring: a.rings.max(2),
+                        outlier_fraction: outliers_arg(a.outliers)?,
                         ..Default::default()
                     },
                     a.seed,
@@ -131,28 +141,30 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
                 World3dKind::Grid => world3d::grid(
                     &Grid3dConfig {
                         size: [a.size.max(1); 3],
+                        outlier_fraction: outliers_arg(a.outliers)?,
                         ..Default::default()
                     },
                     a.seed,
                 ),
             };
             let what = format!(
-                "{} poses, {} odometry edges, {} loop closures",
+                "{} poses, {} odometry edges, {} loop closures, {} false closures",
                 world.graph.graph.num_vertices(),
                 world.odometry_edges,
-                world.loop_closures
+                world.loop_closures,
+                world.outliers
             );
             write_world(&a.output, &what, |p| world.graph.write(p).map(|_| ()))?;
             if let Some(gt) = &a.ground_truth {
                 write_world(gt, "ground truth", |p| {
-                    world.ground_truth_graph().write(p).map(|_| ())
+                    write_atomic(p, world.ground_truth_text().as_bytes())
                 })?;
             }
             Ok(())
         }
         Command::TwoD(a) => {
             let config = World2dConfig {
-                outlier_fraction: a.outliers.max(0.0),
+                outlier_fraction: outliers_arg(a.outliers)?,
                 ..World2dConfig::for_poses(a.poses)
             };
             let world = World2d::simulate(&config, a.seed);
@@ -166,11 +178,23 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
             write_world(&a.output, &what, |p| world.graph.write(p).map(|_| ()))?;
             if let Some(gt) = &a.ground_truth {
                 write_world(gt, "ground truth", |p| {
-                    world.ground_truth_graph().write(p).map(|_| ())
+                    write_atomic(p, world.ground_truth_text().as_bytes())
                 })?;
             }
             Ok(())
         }
+    }
+}
+
+/// `--outliers`: a finite, non-negative fraction.
+fn outliers_arg(f: f64) -> Result<f64, Failure> {
+    if f.is_finite() && f >= 0.0 {
+        Ok(f)
+    } else {
+        Err((
+            super::EXIT_USAGE,
+            format!("--outliers {f}: expected a finite fraction >= 0 (0.2: one false loop closure per five genuine ones)"),
+        ))
     }
 }
 

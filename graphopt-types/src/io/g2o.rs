@@ -73,6 +73,9 @@ pub struct G2oGraph {
     /// While parsing with [`ReadOptions::create_missing_vertices`]: how to create each vertex
     /// type (by Rust type name) at its identity/origin.
     missing: Option<HashMap<&'static str, VertexCreator>>,
+    /// Line numbers (1-based) whose information matrix was repaired
+    /// ([`ReadOptions::repair_information`]), in file order.
+    pub repaired_information: Vec<usize>,
 }
 
 /// How to read a g2o file, beyond the tag table.
@@ -84,6 +87,10 @@ pub struct ReadOptions {
     /// initial guess ([`crate::init`]) should then replace the estimates. Unless a `FIX` line
     /// fixes a vertex, the first created vertex is fixed (the gauge).
     pub create_missing_vertices: bool,
+    /// Replace each information matrix that is not positive definite by the nearest positive
+    /// definite one ([`crate::io::nearest_positive_definite`]) instead of reporting an error;
+    /// the lines are listed in [`G2oGraph::repaired_information`].
+    pub repair_information: bool,
 }
 
 type LineReader = fn(&mut G2oGraph, &mut Fields<'_>) -> Result<(), ParseError>;
@@ -331,6 +338,25 @@ impl G2oGraph {
         })
     }
 
+    /// [`read_with`](Self::read_with), calling `progress` as
+    /// [`read_with_progress`](Self::read_with_progress) does.
+    pub fn read_with_options_progress(
+        path: &Path,
+        options: ReadOptions,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ReadError> {
+        let text = std::fs::read(path).map_err(|source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_impl(&text, &Tags::standard(), options, progress).map_err(|error| {
+            ReadError::Parse {
+                path: path.to_path_buf(),
+                error,
+            }
+        })
+    }
+
     /// Parses g2o text with a given tag table. Not UTF-8, or binary, is an error on the first
     /// offending line.
     pub fn parse_bytes(bytes: &[u8], tags: &Tags) -> Result<Self, ParseError> {
@@ -367,7 +393,7 @@ impl G2oGraph {
     /// use graphopt_types::io::g2o::{G2oGraph, ReadOptions, Tags};
     /// let text = "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n";
     /// assert!(G2oGraph::parse(text).is_err());
-    /// let options = ReadOptions { create_missing_vertices: true };
+    /// let options = ReadOptions { create_missing_vertices: true, ..Default::default() };
     /// let g = G2oGraph::parse_bytes_with(text.as_bytes(), &Tags::standard(), options).unwrap();
     /// assert_eq!(g.created_vertices, [0, 1]);
     /// assert!(g.graph.is_fixed(g.by_id[&0]));
@@ -418,7 +444,8 @@ impl G2oGraph {
                 });
             }
             let line = line.split('#').next().unwrap_or("");
-            let mut f = Fields::new(line, line_no);
+            let mut f =
+                Fields::new(line, line_no).with_repair_information(options.repair_information);
             let Some(tag) = f.next_token() else { continue };
             if tag == "FIX" {
                 let mut any = false;
@@ -438,6 +465,9 @@ impl G2oGraph {
             match tags.readers.get(tag) {
                 Some(reader) => reader(&mut g, &mut f)?,
                 None => *g.skipped.entry(tag.to_string()).or_default() += 1,
+            }
+            if f.repaired() > 0 {
+                g.repaired_information.push(line_no);
             }
         }
         for (line, id, token, column) in fix {

@@ -106,6 +106,8 @@ pub struct Fields<'a> {
     text: &'a str,
     rest: &'a str,
     line: usize,
+    repair_information: bool,
+    repaired: usize,
 }
 
 impl<'a> Fields<'a> {
@@ -115,7 +117,21 @@ impl<'a> Fields<'a> {
             text,
             rest: text,
             line,
+            repair_information: false,
+            repaired: 0,
         }
+    }
+
+    /// Replace an information matrix that is not positive definite by the nearest positive
+    /// definite one ([`nearest_positive_definite`]) instead of reporting an error.
+    pub fn with_repair_information(mut self, repair: bool) -> Self {
+        self.repair_information = repair;
+        self
+    }
+
+    /// How many matrices of this line [`upper_triangle`](Self::upper_triangle) repaired.
+    pub fn repaired(&self) -> usize {
+        self.repaired
     }
 
     /// Line number.
@@ -205,7 +221,9 @@ impl<'a> Fields<'a> {
     }
 
     /// A symmetric matrix given as its upper triangle, row-major (g2o's information format);
-    /// it must be positive semi-definite.
+    /// it must be positive semi-definite, unless the fields repair information matrices
+    /// ([`with_repair_information`](Self::with_repair_information)): then one that is not
+    /// positive definite is replaced by the nearest positive-definite one.
     pub fn upper_triangle<const N: usize>(
         &mut self,
         what: &str,
@@ -219,9 +237,26 @@ impl<'a> Fields<'a> {
                 m[(j, i)] = v;
             }
         }
+        if self.repair_information {
+            if let Some(fixed) = nearest_positive_definite(&m) {
+                self.repaired += 1;
+                return Ok(fixed);
+            }
+            if m.cholesky().is_some() {
+                return Ok(m);
+            }
+            let tok = first.split_whitespace().next().unwrap_or("");
+            return Err(self.error_at(
+                tok,
+                format!("a {what} matrix with a positive eigenvalue (this one cannot be repaired)"),
+            ));
+        }
         if !is_psd(&m) {
             let tok = first.split_whitespace().next().unwrap_or("");
-            return Err(self.error_at(tok, format!("a positive semi-definite {what} matrix")));
+            return Err(self.error_at(
+                tok,
+                format!("a positive semi-definite {what} matrix (--repair-information replaces one that is not by the nearest positive-definite matrix)"),
+            ));
         }
         Ok(m)
     }
@@ -233,6 +268,54 @@ impl<'a> Fields<'a> {
             Some(tok) => Err(self.error_at(tok, "the end of the line")),
         }
     }
+}
+
+/// Eigenvalues of a repaired information matrix are at least this fraction of its largest.
+pub const REPAIR_EIGENVALUE_FLOOR: f64 = 1e-6;
+
+/// `None` if the symmetric matrix `m` is positive definite (its Cholesky factorization
+/// succeeds): it is kept as it is. Otherwise the nearest positive-definite matrix: `m = V Λ Vᵀ`
+/// by symmetric eigendecomposition, each eigenvalue raised to at least
+/// [`REPAIR_EIGENVALUE_FLOOR`] times the largest, `V Λ' Vᵀ` (symmetrized). (With the floor at 0
+/// this is the nearest positive semi-definite matrix in the Frobenius norm; the floor keeps the
+/// result invertible without weighting the repaired directions much.) `Some` of the matrix
+/// itself is never returned; a matrix with no positive eigenvalue cannot be repaired and gives
+/// `None` too, which the caller tells from a positive-definite one by its Cholesky factorization.
+///
+/// ```
+/// use graphopt_types::io::nearest_positive_definite;
+/// use nalgebra::Matrix2;
+/// assert!(nearest_positive_definite(&Matrix2::new(2.0, 0.0, 0.0, 1.0)).is_none());
+/// let m = nearest_positive_definite(&Matrix2::new(1.0, 2.0, 2.0, 1.0)).unwrap(); // λ = 3, −1
+/// assert!(m.cholesky().is_some());
+/// ```
+pub fn nearest_positive_definite<const N: usize>(
+    m: &SMatrix<f64, N, N>,
+) -> Option<SMatrix<f64, N, N>> {
+    if m.cholesky().is_some() {
+        return None;
+    }
+    let eig = nalgebra::DMatrix::from_column_slice(N, N, m.as_slice()).symmetric_eigen();
+    let largest = eig
+        .eigenvalues
+        .iter()
+        .fold(f64::NEG_INFINITY, |a, &l| a.max(l));
+    if !(largest > 0.0 && largest.is_finite()) {
+        return None;
+    }
+    let floor = REPAIR_EIGENVALUE_FLOOR * largest;
+    let v = &eig.eigenvectors;
+    let mut out = SMatrix::<f64, N, N>::zeros();
+    for (k, &l) in eig.eigenvalues.iter().enumerate() {
+        let l = l.max(floor);
+        for c in 0..N {
+            for r in 0..N {
+                out[(r, c)] += l * v[(r, k)] * v[(c, k)];
+            }
+        }
+    }
+    let sym = (out + out.transpose()) * 0.5;
+    Some(sym)
 }
 
 /// Whether a symmetric matrix is positive semi-definite (to a relative tolerance).

@@ -31,8 +31,9 @@ pub struct World2dConfig {
     pub closures_per_pose: usize,
     /// Side of the square the robot stays in (grid cells); it turns back at the border.
     pub extent: i64,
-    /// Fraction of extra loop closures that are false (between random unrelated poses, with
-    /// a measurement drawn at random), to test robust kernels. 0 for none.
+    /// False loop closures to add, as a fraction of the genuine ones (between random pairs of
+    /// poses at least two ids apart with no edge yet, with a measurement drawn at random and
+    /// the information of a true closure), to test outlier rejection. 0 for none.
     pub outlier_fraction: f64,
 }
 
@@ -77,6 +78,8 @@ pub struct World2d {
     pub loop_closures: usize,
     /// Number of false loop closures.
     pub outliers: usize,
+    /// The file ids `(i, j)` of each false loop closure's vertices, in the edge's order.
+    pub false_edges: Vec<(i64, i64)>,
 }
 
 impl World2d {
@@ -167,11 +170,16 @@ impl World2d {
                 .expect("vertices exist");
         }
         let outliers = (config.outlier_fraction * closures.len().max(1) as f64).round() as usize;
+        let mut taken: std::collections::HashSet<(usize, usize)> =
+            closures.iter().copied().collect();
+        let mut false_edges = Vec::with_capacity(outliers);
         let mut added = 0;
-        while added < outliers && n > 3 {
+        // Pairs at least two ids apart, not yet linked: (n−1)(n−2)/2 minus the closures.
+        let free = (n.saturating_sub(1) * n.saturating_sub(2) / 2).saturating_sub(closures.len());
+        while added < outliers.min(free) {
             let a = rng.gen_range(0..n);
             let b = rng.gen_range(0..n);
-            if a.abs_diff(b) < 2 {
+            if a.abs_diff(b) < 2 || !taken.insert((a.min(b), a.max(b))) {
                 continue;
             }
             let z = SE2::new(
@@ -182,6 +190,7 @@ impl World2d {
             g.graph
                 .add_edge(EdgeSE2::new(ids[a.min(b)], ids[a.max(b)], z, info))
                 .expect("vertices exist");
+            false_edges.push((a.min(b) as i64, a.max(b) as i64));
             added += 1;
         }
         World2d {
@@ -190,7 +199,20 @@ impl World2d {
             odometry_edges: n - 1,
             loop_closures: closures.len(),
             outliers: added,
+            false_edges,
         }
+    }
+
+    /// The g2o text of [`ground_truth_graph`](Self::ground_truth_graph) followed by one
+    /// `# FALSE_EDGE i j` comment line per false loop closure (read back by
+    /// [`super::read_false_edges`]).
+    pub fn ground_truth_text(&self) -> String {
+        super::with_false_edges(
+            self.ground_truth_graph()
+                .to_text(&crate::io::g2o::Tags::standard())
+                .0,
+            &self.false_edges,
+        )
     }
 
     /// The ground truth as a graph with the same vertices and edges (for writing it out).

@@ -12,6 +12,11 @@
 //! (the error's rotational part is a quaternion vector, about half the angle). The initial
 //! estimate chains the noisy odometry from the true first pose, which is fixed.
 //! Deterministic for a given seed.
+//!
+//! `outlier_fraction` adds false loop closures, as a fraction of the genuine ones: random pairs
+//! of poses at least two ids apart with no edge yet, a random measurement (translation uniform
+//! in `[−5, 5]³` metres, a uniformly random rotation) and the information of a true closure. They
+//! are drawn after everything else, so the genuine part of the world does not depend on them.
 
 use std::collections::HashMap;
 
@@ -37,6 +42,8 @@ pub struct Sphere3dConfig {
     pub sigma_translation: f64,
     /// Standard deviation of the rotation noise of every measurement (radians, per axis).
     pub sigma_rotation: f64,
+    /// False loop closures to add, as a fraction of the genuine ones (see the module docs).
+    pub outlier_fraction: f64,
 }
 
 impl Default for Sphere3dConfig {
@@ -48,6 +55,7 @@ impl Default for Sphere3dConfig {
             radius: 50.0,
             sigma_translation: 0.05,
             sigma_rotation: 0.01,
+            outlier_fraction: 0.0,
         }
     }
 }
@@ -66,6 +74,8 @@ pub struct Grid3dConfig {
     pub sigma_translation: f64,
     /// Standard deviation of the rotation noise of every measurement (radians, per axis).
     pub sigma_rotation: f64,
+    /// False loop closures to add, as a fraction of the genuine ones (see the module docs).
+    pub outlier_fraction: f64,
 }
 
 impl Default for Grid3dConfig {
@@ -77,6 +87,7 @@ impl Default for Grid3dConfig {
             closure_probability: 0.5,
             sigma_translation: 0.05,
             sigma_rotation: 0.01,
+            outlier_fraction: 0.0,
         }
     }
 }
@@ -89,8 +100,12 @@ pub struct World3d {
     pub ground_truth: Vec<Isometry3<f64>>,
     /// Number of odometry edges.
     pub odometry_edges: usize,
-    /// Number of loop closures.
+    /// Number of genuine loop closures.
     pub loop_closures: usize,
+    /// Number of false loop closures.
+    pub outliers: usize,
+    /// The file ids `(i, j)` of each false loop closure's vertices, in the edge's order.
+    pub false_edges: Vec<(i64, i64)>,
 }
 
 impl World3d {
@@ -101,6 +116,18 @@ impl World3d {
             gt.add_vertex(self.graph.file_ids[i], VertexSE3::from(*p));
         }
         gt
+    }
+
+    /// The g2o text of [`ground_truth_graph`](Self::ground_truth_graph) followed by one
+    /// `# FALSE_EDGE i j` comment line per false loop closure (read back by
+    /// [`super::read_false_edges`]).
+    pub fn ground_truth_text(&self) -> String {
+        super::with_false_edges(
+            self.ground_truth_graph()
+                .to_text(&crate::io::g2o::Tags::standard())
+                .0,
+            &self.false_edges,
+        )
     }
 }
 
@@ -131,6 +158,7 @@ pub fn sphere(config: &Sphere3dConfig, seed: u64) -> World3d {
         &closures,
         config.sigma_translation,
         config.sigma_rotation,
+        config.outlier_fraction,
         seed,
     )
 }
@@ -194,6 +222,7 @@ pub fn grid(config: &Grid3dConfig, seed: u64) -> World3d {
         &closures,
         config.sigma_translation,
         config.sigma_rotation,
+        config.outlier_fraction,
         seed,
     )
 }
@@ -203,6 +232,7 @@ fn build(
     closures: &[(usize, usize)],
     sigma_t: f64,
     sigma_r: f64,
+    outlier_fraction: f64,
     seed: u64,
 ) -> World3d {
     let mut rng = StdRng::seed_from_u64(seed);
@@ -250,12 +280,50 @@ fn build(
             .add_edge(EdgeSE3::new(ids[j], ids[i], z, info))
             .expect("vertices exist");
     }
+    let wanted = (outlier_fraction.max(0.0) * closures.len().max(1) as f64).round() as usize;
+    let mut taken: std::collections::HashSet<(usize, usize)> = closures.iter().copied().collect();
+    let free = (n.saturating_sub(1) * n.saturating_sub(2) / 2).saturating_sub(closures.len());
+    let mut false_edges = Vec::with_capacity(wanted);
+    while false_edges.len() < wanted.min(free) {
+        let a = rng.gen_range(0..n);
+        let b = rng.gen_range(0..n);
+        if a.abs_diff(b) < 2 || !taken.insert((a.min(b), a.max(b))) {
+            continue;
+        }
+        let t = Vector3::new(
+            rng.gen_range(-5.0..5.0),
+            rng.gen_range(-5.0..5.0),
+            rng.gen_range(-5.0..5.0),
+        );
+        // A uniformly random rotation: a normalized 4D Gaussian.
+        let q = nalgebra::Quaternion::new(
+            std_normal(&mut rng),
+            std_normal(&mut rng),
+            std_normal(&mut rng),
+            std_normal(&mut rng),
+        );
+        let z = SE3(Isometry3::from_parts(
+            t.into(),
+            UnitQuaternion::from_quaternion(q),
+        ));
+        let (i, j) = (a.min(b), a.max(b));
+        g.graph
+            .add_edge(EdgeSE3::new(ids[i], ids[j], z, info))
+            .expect("vertices exist");
+        false_edges.push((i as i64, j as i64));
+    }
     World3d {
         graph: g,
         ground_truth: truth,
         odometry_edges: n - 1,
         loop_closures: closures.len(),
+        outliers: false_edges.len(),
+        false_edges,
     }
+}
+
+fn std_normal(rng: &mut StdRng) -> f64 {
+    rand_distr::StandardNormal.sample(rng)
 }
 
 /// Root-mean-square position error of the [`VertexSE3`] estimates against a ground truth (by
