@@ -159,6 +159,7 @@ fn global_3d_and_spanning_tree_are_exact_without_noise() {
         radius: 10.0,
         sigma_translation: 0.0,
         sigma_rotation: 0.0,
+        ..Sphere3dConfig::default()
     };
     let grid = Grid3dConfig {
         size: [5, 4, 3],

@@ -96,6 +96,7 @@ pub struct Args {
     /// consecutive ids) and priors are known inliers; the inlier threshold of an edge is the
     /// 0.999 chi-square quantile of its dimension. The stats JSON then reports `rejected_edges`
     /// (weight < 0.5) and `rejected_edge_ids`; `-o` keeps every edge unless --drop-rejected.
+    /// Write it after the input file, or as `--gnc=LOSS`.
     #[arg(long, value_name = "LOSS", num_args = 0..=1, default_missing_value = "tls",
           conflicts_with = "robust_kernel")]
     gnc: Option<graphopt_core::GncLoss>,
