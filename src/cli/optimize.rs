@@ -96,7 +96,8 @@ pub struct Args {
     /// consecutive ids) and priors are known inliers; the inlier threshold of an edge is the
     /// 0.999 chi-square quantile of its dimension. The stats JSON then reports `rejected_edges`
     /// (weight < 0.5) and `rejected_edge_ids`; `-o` keeps every edge unless --drop-rejected.
-    /// Write it after the input file, or as `--gnc=LOSS`.
+    /// Write it after the input file, or as `--gnc=LOSS`. With --gnc, `--guess auto` keeps the
+    /// file's estimate (a global initialization would be distorted by the false closures).
     #[arg(long, value_name = "LOSS", num_args = 0..=1, default_missing_value = "tls",
           conflicts_with = "robust_kernel")]
     gnc: Option<graphopt_core::GncLoss>,
@@ -246,7 +247,13 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             }
         }
     }
-    let start = apply_guess(&mut g, args.guess, &name, args.quiet)?;
+    // With --gnc, `auto` keeps the file's estimate: a global initialization solves with every
+    // edge, the false closures included, and GNC starts from what they distort.
+    let guess = match (args.gnc, args.guess) {
+        (Some(_), Guess::Auto) => Guess::None,
+        (_, guess) => guess,
+    };
+    let start = apply_guess(&mut g, guess, &name, args.quiet)?;
     if let Some(kernel) = &args.robust_kernel {
         // g2o's -nonSequential: edges of two or more vertices whose first two ids differ by
         // other than 1.
