@@ -346,6 +346,7 @@ impl Problem {
             Format::G2o if options.create_missing_vertices => {
                 let o = G2oReadOptions {
                     create_missing_vertices: true,
+                    ..Default::default()
                 };
                 Model::Graph(G2oGraph::parse_bytes_with(bytes, &Tags::standard(), o)?)
             }
