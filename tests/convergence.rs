@@ -3,6 +3,9 @@
 //! the strict optimum; the stopping rules report what stopped them; the default start
 //! (`Guess::Auto`) never starts worse than the given estimate.
 
+#[path = "support/datasets.rs"]
+mod datasets;
+use datasets::dataset;
 use graphopt::core::{
     AlgorithmKind, Graph, LmSchedule, Optimizer, Options, SolverKind, StopReason,
 };
@@ -262,24 +265,6 @@ fn the_default_start_keeps_a_better_file_estimate() {
     let before = p.graph.chi2();
     let r = init::start(&mut p.graph, Guess::Auto).unwrap();
     assert_eq!((r.start, p.graph.chi2()), (Start::File, before));
-}
-
-fn dataset(name: &str) -> Option<std::path::PathBuf> {
-    let dir = std::env::var("GRAPHOPT_DATASETS")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|_| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets")
-        });
-    let p = dir.join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: dataset {} not found (set GRAPHOPT_DATASETS)",
-            p.display()
-        );
-        None
-    }
 }
 
 #[test]

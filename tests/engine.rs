@@ -1,6 +1,9 @@
 //! The core engine from a user's point of view: known answers, gauge handling, solvers,
 //! thread-count independence, and the shared datasets when they are present.
 
+#[path = "support/datasets.rs"]
+mod datasets;
+use datasets::dataset;
 use graphopt::core::solver::SupernodalChoice;
 use graphopt::core::{
     AlgorithmKind, DenseCholesky, Edge, Graph, OptimizeError, Optimizer, Options, Pcg, SolverError,
@@ -317,24 +320,6 @@ fn custom_linear_solver_plugs_in() {
         .unwrap();
     assert_eq!(s.solver, "counting");
     assert!(count.load(std::sync::atomic::Ordering::Relaxed) >= s.iterations);
-}
-
-fn dataset(name: &str) -> Option<std::path::PathBuf> {
-    let dir = std::env::var("GRAPHOPT_DATASETS")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|_| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets")
-        });
-    let p = dir.join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: dataset {} not found (set GRAPHOPT_DATASETS)",
-            p.display()
-        );
-        None
-    }
 }
 
 #[test]

@@ -2,6 +2,9 @@
 //! compressed or not; one gauge rule; the solver policy; and the command line giving the same
 //! answer as the library, bit for bit.
 
+#[path = "support/datasets.rs"]
+mod datasets;
+use datasets::dataset;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -124,22 +127,6 @@ EDGE_PROJECT_XYZ2UV:EXPMAP 1 0 0 320 240 1 0 1
     assert_eq!(p.default_solver(), SolverKind::Schur);
     let p = Problem::parse(UNSORTED.as_bytes(), None, "slam.g2o").unwrap();
     assert_eq!(p.default_solver(), SolverKind::Cholesky);
-}
-
-fn dataset(name: &str) -> Option<PathBuf> {
-    let dir = std::env::var("GRAPHOPT_DATASETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets"));
-    let p = dir.join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: dataset {} not found (set GRAPHOPT_DATASETS)",
-            p.display()
-        );
-        None
-    }
 }
 
 /// The CLI is a layer over the library: the same file, the same defaults, the same bytes out.
