@@ -106,7 +106,8 @@ pub struct Tags {
     origins: HashMap<&'static str, VertexCreator>,
 }
 
-fn read_vertex<V: G2oVertex>(g: &mut G2oGraph, f: &mut Fields<'_>) -> Result<(), ParseError> {
+/// The id token of a vertex line: an integer no vertex of `g` has yet (g2o and TORO lines).
+pub(crate) fn new_vertex_id(g: &G2oGraph, f: &mut Fields<'_>) -> Result<i64, ParseError> {
     let tok = f.token("a vertex id")?;
     let id: i64 = tok
         .parse()
@@ -117,6 +118,11 @@ fn read_vertex<V: G2oVertex>(g: &mut G2oGraph, f: &mut Fields<'_>) -> Result<(),
             format!("a new vertex id (vertex {id} is already defined)"),
         ));
     }
+    Ok(id)
+}
+
+fn read_vertex<V: G2oVertex>(g: &mut G2oGraph, f: &mut Fields<'_>) -> Result<(), ParseError> {
+    let id = new_vertex_id(g, f)?;
     let v = V::read_g2o(f)?;
     f.finish()?;
     g.add_vertex(id, v);

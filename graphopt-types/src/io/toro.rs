@@ -27,7 +27,7 @@ use std::fmt::Write as _;
 use graphopt_core::{AnyVertexId, GraphError};
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3};
 
-use super::g2o::{G2oGraph, Tags};
+use super::g2o::{new_vertex_id, G2oGraph, Tags};
 use super::{write_numbers, Fields, ParseError};
 use crate::se2::SE2;
 use crate::se3::SE3;
@@ -71,20 +71,6 @@ pub fn parse_bytes(bytes: &[u8]) -> Result<G2oGraph, ParseError> {
 /// `S = diag(1, 1, 1, 2, 2, 2)`: angles ≈ 2·q.xyz.
 fn angle_scale() -> Matrix6<f64> {
     Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 1.0, 1.0, 2.0, 2.0, 2.0))
-}
-
-fn new_vertex_id(g: &G2oGraph, f: &mut Fields<'_>) -> Result<i64, ParseError> {
-    let tok = f.token("a vertex id")?;
-    let id: i64 = tok
-        .parse()
-        .map_err(|_| f.error_at(tok, "an integer vertex id"))?;
-    if g.by_id.contains_key(&id) {
-        return Err(f.error_at(
-            tok,
-            format!("a new vertex id (vertex {id} is already defined)"),
-        ));
-    }
-    Ok(id)
 }
 
 /// Two ids of defined vertices of type `V`.
