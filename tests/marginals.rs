@@ -111,7 +111,9 @@ fn blocks_match_the_dense_inverse_of_h() {
         eprintln!("seed {seed}: worst relative difference to the dense inverse {worst:e}");
         assert!(worst < 1e-10, "{worst}");
         let c = covariances(&g, &[], &pairs[1..3]).unwrap();
-        assert_eq!(c.cross[0].transpose(), c.cross[1]);
+        // Each comes from solves for its own columns: equal to rounding.
+        let (a, b) = (c.cross[0].transpose(), &c.cross[1]);
+        assert!((&a - b).amax() <= 1e-12 * a.amax(), "{a} vs {b}");
     }
 }
 

@@ -157,3 +157,29 @@ fn the_cli_and_the_library_write_the_same_bytes() {
         );
     }
 }
+
+/// Marginals come from the system the optimization used (Cholesky or dense here), and agree
+/// with a fresh double-precision factorization of the same `H`.
+#[test]
+fn marginals_reuse_the_optimizations_system() {
+    use graphopt::types::sim::world2d::{World2d, World2dConfig};
+    for solver in [SolverKind::Cholesky, SolverKind::Dense, SolverKind::Pcg] {
+        let world = World2d::simulate(&World2dConfig::for_poses(200), 3);
+        let mut p = Problem::from_graph(world.graph, "world");
+        let settings = Settings {
+            solver: Some(solver),
+            ..Settings::default()
+        };
+        p.optimize(&settings, |_| {}).unwrap();
+        let ids = [5, 100, 199];
+        let got = p.marginals(&ids).unwrap();
+        let vs: Vec<_> = ids.iter().map(|&i| p.vertex_of(i).unwrap()).collect();
+        let want = graphopt::core::marginals::covariances(p.graph(), &vs, &[]).unwrap();
+        for (g, w) in got.iter().zip(&want.blocks) {
+            let err = (g - w).amax() / w.amax();
+            assert!(err < 1e-9, "{solver:?}: {err:e}\n{g}\n{w}");
+        }
+        // Far from the fixed pose the uncertainty is larger.
+        assert!(got[2].trace() > got[0].trace(), "{solver:?}");
+    }
+}

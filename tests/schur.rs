@@ -234,3 +234,45 @@ fn schur_on_bundle_adjustment_equals_full_cholesky() {
         assert!((a - b).abs() <= 1e-8 * scale, "{a} vs {b}");
     }
 }
+
+/// The precision asked of the Schur solver reaches the factorization of its reduced camera
+/// system (a permuted, supernodal pattern): in `Mixed` it tries the `f32` factor and, as a BA
+/// camera system's unknowns differ in scale by orders of magnitude (focal length, distortion),
+/// says it fell back to `f64`; in `Double` it never tries. Both then give the same step.
+#[test]
+fn schur_precision_reaches_the_reduced_system() {
+    use graphopt::core::solver::{Precision, SolverKind};
+    use graphopt::types::sim::ba::{simulate, BaConfig};
+    let mut g = simulate(
+        &BaConfig {
+            num_cameras: 40,
+            num_points: 400,
+            ..Default::default()
+        },
+        5,
+    )
+    .problem
+    .graph;
+    let first = g.any_vertex(0).unwrap();
+    g.set_fixed(first, true);
+    let mut steps = Vec::new();
+    for precision in [Precision::Mixed, Precision::Double] {
+        let mut sys = System::new(&g, SolverKind::Schur.build_with(precision)).unwrap();
+        sys.build(&mut g);
+        sys.set_lambda(1e-3);
+        let mut dx = vec![0.0; sys.dim()];
+        sys.solve(&mut dx).unwrap();
+        let details = sys.solver().details();
+        assert!(details.contains("supernodal"), "{details}");
+        assert_eq!(
+            details.contains("f32"),
+            precision == Precision::Mixed,
+            "{details}"
+        );
+        steps.push(dx);
+    }
+    let scale = steps[1].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (a, b) in steps[0].iter().zip(&steps[1]) {
+        assert!((a - b).abs() <= 1e-10 * scale, "{a} vs {b}");
+    }
+}

@@ -13,41 +13,29 @@
 //! included like any other. With robust kernels, `H` is the reweighted one the optimizer uses
 //! (`ρ'(s)·Ω` per edge, see [`crate::robust`]), as g2o does.
 //!
-//! **Method.** `H` is built at the current estimate, undamped, whatever solver optimized it,
-//! and factored afresh as a *simplicial* `P H Pᵀ = L Lᵀ` (faer, AMD ordering). `Σ` is never
-//! formed: only the entries needed are computed, with the recursion of Takahashi et al. (as
-//! g2o's `MarginalCovarianceCholesky`), which follows from `Σ L = L⁻ᵀ` (upper triangular,
-//! diagonal `1/L_jj`) for `i ≥ j` in the permuted order:
+//! **Method.** `H` is built at the current estimate, undamped, by the same [`System`] and
+//! factored by the same [`LinearSolver`](crate::solver::LinearSolver) as the optimization (pass
+//! the optimizer's system to [`covariances_in`]; [`covariances`] builds one with a
+//! double-precision sparse Cholesky). `Σ` is never formed: the columns of `Σ` that the
+//! requested blocks need are solved for, `Σ e_i = H⁻¹ e_i`, one solve per scalar column of each
+//! distinct vertex asked about (`dim(v)` solves), and only the requested rows are kept. This works
+//! for every solver, including the Schur complement of bundle adjustment (whose solve recovers
+//! the eliminated points), at `O(nnz(L))` per column and `O(n)` memory.
 //!
-//! ```text
-//! Σ_ij = ( δ_ij / L_jj − Σ_{k > j, L_kj ≠ 0} L_kj Σ_ik ) / L_jj
-//! ```
-//!
-//! Each entry is memoized; the recursion runs on an explicit stack, so deep elimination trees
-//! (long pose chains) cannot overflow the call stack.
-//!
-//! A pivot below `1e-14 · max diag(H)` ([`PIVOT_TOLERANCE`]) means `H` is singular (typically
-//! the gauge is not fixed: no vertex is held fixed and no prior anchors the graph), reported
-//! as [`MarginalsError::Singular`].
+//! A pivot below `1e-14 · max diag(H)` ([`PIVOT_TOLERANCE`](crate::solver::PIVOT_TOLERANCE))
+//! means `H` is singular (typically the gauge is not fixed: no vertex is held fixed and no prior
+//! anchors the graph), reported as [`MarginalsError::Singular`].
 
 use std::collections::HashMap;
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
-};
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Par, Side};
 use nalgebra::DMatrix;
 use thiserror::Error;
 
-use crate::error::OptimizeError;
-use crate::family::Accumulator;
+use crate::error::{OptimizeError, SolverError};
 use crate::graph::Graph;
-use crate::solver::PIVOT_TOLERANCE;
-use crate::structure::{Structure, NOT_IN_SYSTEM};
+use crate::solver::{Precision, SolverKind};
+use crate::structure::NOT_IN_SYSTEM;
+use crate::system::System;
 use crate::AnyVertexId;
 
 /// Errors recovering marginal covariances.
@@ -121,6 +109,114 @@ pub fn covariances(
     vertices: &[AnyVertexId],
     pairs: &[(AnyVertexId, AnyVertexId)],
 ) -> Result<Covariances, MarginalsError> {
+    check(graph, vertices, pairs)?;
+    let solver = SolverKind::Cholesky.build_with(Precision::Double);
+    let mut system = System::new(graph, solver).map_err(MarginalsError::Structure)?;
+    covariances_in(&mut system, graph, vertices, pairs)
+}
+
+/// As [`covariances`], on a system already built for `graph` (the optimizer's, from
+/// [`Optimizer::prepare`](crate::Optimizer::prepare)): its structure, its solver and that
+/// solver's symbolic analysis are reused, so the covariances come from the factorization the
+/// optimization used (a mixed-precision factor is refined to its
+/// [`REFINEMENT_TOLERANCE`](crate::solver::REFINEMENT_TOLERANCE) per column). `H` is rebuilt
+/// at the current estimate, undamped.
+///
+/// # Panics
+/// If the graph's topology changed since the system was built.
+pub fn covariances_in(
+    system: &mut System,
+    graph: &Graph,
+    vertices: &[AnyVertexId],
+    pairs: &[(AnyVertexId, AnyVertexId)],
+) -> Result<Covariances, MarginalsError> {
+    check(graph, vertices, pairs)?;
+    assert!(
+        system.structure().is_current(graph),
+        "the graph's topology changed since its system was built"
+    );
+    system.build_shared(graph);
+    system.factor().map_err(|e| match e {
+        SolverError::NotPositiveDefinite { column } => MarginalsError::Singular { column },
+        other => MarginalsError::Factorization(other.to_string()),
+    })?;
+    let structure = system.structure();
+    let p = &structure.pattern;
+    let span = |v: AnyVertexId| {
+        let b = structure.block_of[v.index()];
+        debug_assert_ne!(b, NOT_IN_SYSTEM);
+        let b = b as usize;
+        (p.block_start[b], p.block_dim[b])
+    };
+    let spans: HashMap<usize, (usize, usize)> = vertices
+        .iter()
+        .chain(pairs.iter().flat_map(|(a, b)| [a, b]))
+        .map(|&v| (v.index(), span(v)))
+        .collect();
+    // Which rows each column vertex's solves must keep: its own (blocks) and those of the
+    // vertices it is paired with.
+    let mut rows_of: Vec<(AnyVertexId, Vec<AnyVertexId>)> = Vec::new();
+    let mut add =
+        |col: AnyVertexId, row: AnyVertexId| match rows_of.iter_mut().find(|(c, _)| *c == col) {
+            Some((_, rows)) if rows.contains(&row) => {}
+            Some((_, rows)) => rows.push(row),
+            None => rows_of.push((col, vec![row])),
+        };
+    for &v in vertices {
+        add(v, v);
+    }
+    for &(a, b) in pairs {
+        add(b, a);
+    }
+    let n = system.dim();
+    let mut found: HashMap<(usize, usize), DMatrix<f64>> = HashMap::new();
+    let mut x = vec![0.0; n];
+    for (col, rows) in &rows_of {
+        let (c0, dc) = spans[&col.index()];
+        let mut blocks: Vec<DMatrix<f64>> = rows
+            .iter()
+            .map(|r| DMatrix::zeros(spans[&r.index()].1, dc))
+            .collect();
+        for c in 0..dc {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            x[c0 + c] = 1.0;
+            system.solve_factored(&mut x).map_err(|e| match e {
+                SolverError::NonFinite => MarginalsError::Singular { column: None },
+                other => MarginalsError::Factorization(other.to_string()),
+            })?;
+            for (block, r) in blocks.iter_mut().zip(rows) {
+                let (r0, dr) = spans[&r.index()];
+                for i in 0..dr {
+                    block[(i, c)] = x[r0 + i];
+                }
+            }
+        }
+        for (block, r) in blocks.into_iter().zip(rows) {
+            found.insert((r.index(), col.index()), block);
+        }
+    }
+    let mut blocks: Vec<DMatrix<f64>> = vertices
+        .iter()
+        .map(|v| found[&(v.index(), v.index())].clone())
+        .collect();
+    // A solve is exact only to rounding: make the diagonal blocks exactly symmetric.
+    for m in &mut blocks {
+        let t = m.transpose();
+        *m = (&*m + t) * 0.5;
+    }
+    let cross = pairs
+        .iter()
+        .map(|(a, b)| found[&(a.index(), b.index())].clone())
+        .collect();
+    Ok(Covariances { blocks, cross })
+}
+
+/// Every requested vertex is in the graph and free.
+fn check(
+    graph: &Graph,
+    vertices: &[AnyVertexId],
+    pairs: &[(AnyVertexId, AnyVertexId)],
+) -> Result<(), MarginalsError> {
     for &v in vertices
         .iter()
         .chain(pairs.iter().flat_map(|(a, b)| [a, b]))
@@ -132,181 +228,5 @@ pub fn covariances(
             return Err(MarginalsError::Fixed { index: v.index() });
         }
     }
-    let structure = Structure::build(graph).map_err(MarginalsError::Structure)?;
-    let factor = FactorL::new(graph, &structure)?;
-    let mut tk = Takahashi::new(&factor);
-    let p = &structure.pattern;
-    // First scalar index and dimension of a (free) vertex.
-    let span = |v: AnyVertexId| {
-        let b = structure.block_of[v.index()];
-        debug_assert_ne!(b, NOT_IN_SYSTEM);
-        let b = b as usize;
-        (p.block_start[b], p.block_dim[b])
-    };
-    let mut block = |a: AnyVertexId, b: AnyVertexId| {
-        let ((ra, da), (rb, db)) = (span(a), span(b));
-        DMatrix::from_fn(da, db, |r, c| {
-            tk.entry(factor.perm_inv[ra + r], factor.perm_inv[rb + c])
-        })
-    };
-    let blocks = vertices.iter().map(|&v| block(v, v)).collect();
-    let cross = pairs.iter().map(|&(a, b)| block(a, b)).collect();
-    Ok(Covariances { blocks, cross })
-}
-
-/// A simplicial factor `P H Pᵀ = L Lᵀ`, lower triangle by columns.
-struct FactorL {
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    values: Vec<f64>,
-    /// `L_jj` of each column.
-    diag: Vec<f64>,
-    /// Position in the factor's ordering of each scalar unknown of `H`.
-    perm_inv: Vec<usize>,
-}
-
-impl FactorL {
-    /// Builds `H` at the graph's estimate and factors it.
-    fn new(graph: &Graph, structure: &Structure) -> Result<Self, MarginalsError> {
-        let p = &structure.pattern;
-        let n = p.dim();
-        let mut h = vec![0.0; p.nnz()];
-        let mut b = vec![0.0; n];
-        let mut acc = Accumulator {
-            col_ptr: &p.col_ptr,
-            h: &mut h,
-            b: &mut b,
-        };
-        for (fam, layout) in graph.families.iter().zip(&structure.layouts) {
-            fam.linearize_shared(&graph.stores, layout, &mut acc);
-        }
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &p.col_ptr, None, &p.row_idx);
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-            ..Default::default()
-        };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Amd, params)
-                .map_err(|e| MarginalsError::Factorization(format!("{e:?}")))?;
-        let mut mem = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        )
-        .map_err(|_| MarginalsError::Factorization("out of memory".into()))?;
-        let mut values = vec![0.0; symbolic.len_val()];
-        let max_diag = (0..n).fold(0.0f64, |m, j| m.max(h[p.diag_index(j)].abs()));
-        // A pivot at or below epsilon becomes infinite (as in the sparse Cholesky solver), so a
-        // singular direction shows up as a non-finite factor entry.
-        let regularization = LltRegularization {
-            dynamic_regularization_delta: f64::INFINITY,
-            dynamic_regularization_epsilon: PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE),
-        };
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                SparseColMatRef::new(sym, &h),
-                Side::Upper,
-                regularization,
-                Par::Seq,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| match e {
-                LltError::NonPositivePivot { index } => MarginalsError::Singular {
-                    column: Some(index),
-                },
-            })?;
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(MarginalsError::Singular { column: None });
-        }
-        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
-            return Err(MarginalsError::Factorization(
-                "expected a simplicial factorization".into(),
-            ));
-        };
-        let col_ptr = s.col_ptr().to_vec();
-        let row_idx = s.row_idx().to_vec();
-        let mut diag = vec![0.0; n];
-        for j in 0..n {
-            for q in col_ptr[j]..col_ptr[j + 1] {
-                if row_idx[q] == j {
-                    diag[j] = values[q];
-                }
-            }
-        }
-        // Every value is finite here; a pivot that is not positive is still singular.
-        if let Some(j) = diag.iter().position(|&d| d <= 0.0) {
-            return Err(MarginalsError::Singular { column: Some(j) });
-        }
-        let perm_inv = match symbolic.perm() {
-            Some(perm) => perm.arrays().1.to_vec(),
-            None => (0..n).collect(),
-        };
-        Ok(Self {
-            col_ptr,
-            row_idx,
-            values,
-            diag,
-            perm_inv,
-        })
-    }
-}
-
-/// Entries of `Σ = (L Lᵀ)⁻¹` on demand, memoized.
-struct Takahashi<'a> {
-    l: &'a FactorL,
-    memo: HashMap<(usize, usize), f64>,
-    stack: Vec<(usize, usize)>,
-}
-
-impl<'a> Takahashi<'a> {
-    fn new(l: &'a FactorL) -> Self {
-        Self {
-            l,
-            memo: HashMap::new(),
-            stack: Vec::new(),
-        }
-    }
-
-    /// `Σ_ij` (symmetric) in the factor's ordering.
-    fn entry(&mut self, i: usize, j: usize) -> f64 {
-        let key = (i.max(j), i.min(j));
-        if let Some(&v) = self.memo.get(&key) {
-            return v;
-        }
-        let l = self.l;
-        self.stack.push(key);
-        // Σ_rc (r ≥ c) needs Σ_{r,k} for every k > c with L_kc ≠ 0; each of those has a larger
-        // smaller index than c, or is (k, c) with k > c whose own needs all have one, so the
-        // recursion terminates. A pair may be pushed again before it is computed: it is then
-        // found in the memo.
-        while let Some(&(r, c)) = self.stack.last() {
-            if self.memo.contains_key(&(r, c)) {
-                self.stack.pop();
-                continue;
-            }
-            let mut ready = true;
-            let mut sum = 0.0;
-            for q in l.col_ptr[c]..l.col_ptr[c + 1] {
-                let k = l.row_idx[q];
-                if k <= c {
-                    continue;
-                }
-                let dep = (r.max(k), r.min(k));
-                match self.memo.get(&dep) {
-                    Some(&v) => sum += l.values[q] * v,
-                    None => {
-                        self.stack.push(dep);
-                        ready = false;
-                    }
-                }
-            }
-            if ready {
-                let d = l.diag[c];
-                let delta = if r == c { 1.0 / d } else { 0.0 };
-                self.memo.insert((r, c), (delta - sum) / d);
-                self.stack.pop();
-            }
-        }
-        self.memo[&key]
-    }
+    Ok(())
 }

@@ -97,9 +97,7 @@ impl System {
 
     /// Linearizes every edge at the current estimate and fills `H` and `b`; returns chi2.
     pub fn build(&mut self, graph: &mut Graph) -> f64 {
-        let t = Instant::now();
-        self.h.iter_mut().for_each(|v| *v = 0.0);
-        self.b.iter_mut().for_each(|v| *v = 0.0);
+        let t = self.clear();
         let mut acc = Accumulator {
             col_ptr: &self.structure.pattern.col_ptr,
             h: &mut self.h,
@@ -110,11 +108,40 @@ impl System {
         for (fam, layout) in graph.families.iter_mut().zip(&self.structure.layouts) {
             chi2 += fam.linearize(stores, layout, &mut acc, self.parallel);
         }
+        self.finish_build(t);
+        chi2
+    }
+
+    /// As [`build`](Self::build), sequentially and without mutable access to the graph (edges
+    /// keep no linearization cache): what [`marginals`](crate::marginals) uses at an estimate.
+    pub fn build_shared(&mut self, graph: &Graph) -> f64 {
+        let t = self.clear();
+        let mut acc = Accumulator {
+            col_ptr: &self.structure.pattern.col_ptr,
+            h: &mut self.h,
+            b: &mut self.b,
+        };
+        let mut chi2 = 0.0;
+        for (fam, layout) in graph.families.iter().zip(&self.structure.layouts) {
+            chi2 += fam.linearize_shared(&graph.stores, layout, &mut acc);
+        }
+        self.finish_build(t);
+        chi2
+    }
+
+    /// Zeroes `H` and `b` before a build; returns when it started.
+    fn clear(&mut self) -> Instant {
+        self.h.iter_mut().for_each(|v| *v = 0.0);
+        self.b.iter_mut().for_each(|v| *v = 0.0);
+        Instant::now()
+    }
+
+    /// Keeps the undamped diagonal and the build's time.
+    fn finish_build(&mut self, started: Instant) {
         for (k, &d) in self.diag.iter().enumerate() {
             self.diag_backup[k] = self.h[d];
         }
-        self.times.linearize += t.elapsed().as_secs_f64();
-        chi2
+        self.times.linearize += started.elapsed().as_secs_f64();
     }
 
     /// Largest diagonal entry of the undamped `H`.
@@ -154,15 +181,25 @@ impl System {
 
     /// Factors the current `H` and solves `H Δx = −b` into `dx`.
     pub fn solve(&mut self, dx: &mut [f64]) -> Result<(), SolverError> {
-        let t = Instant::now();
-        let r = self.solver.factor(&self.structure.pattern, &self.h);
-        self.times.factor += t.elapsed().as_secs_f64();
-        r?;
-        let t = Instant::now();
+        self.factor()?;
         for (x, b) in dx.iter_mut().zip(&self.b) {
             *x = -b;
         }
-        let r = self.solver.solve(dx);
+        self.solve_factored(dx)
+    }
+
+    /// Factors the current `H` (as it is: damped if damping was set).
+    pub fn factor(&mut self) -> Result<(), SolverError> {
+        let t = Instant::now();
+        let r = self.solver.factor(&self.structure.pattern, &self.h);
+        self.times.factor += t.elapsed().as_secs_f64();
+        r
+    }
+
+    /// Overwrites `rhs` with `H⁻¹ rhs` for the last [`factor`](Self::factor)ed `H`.
+    pub fn solve_factored(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+        let t = Instant::now();
+        let r = self.solver.solve(rhs);
         self.times.solve += t.elapsed().as_secs_f64();
         r
     }

@@ -34,10 +34,12 @@ use std::sync::{Arc, Mutex};
 use graphopt_core::gauge::{gauge_vertex, is_anchored};
 use graphopt_core::marginals::MarginalsError;
 use graphopt_core::solver::Precision;
-use graphopt_core::{AnyVertexId, Graph, IterationStats, OptimizeError, Optimizer, Options};
+use graphopt_core::{
+    AnyVertexId, Graph, IterationStats, OptimizeError, Optimizer, Options, System,
+};
 use graphopt_types::init::InitError;
 use graphopt_types::io::bal::BalProblem;
-use graphopt_types::io::g2o::{G2oGraph, ReadOptions as G2oReadOptions, Tags};
+use graphopt_types::io::g2o::{ReadOptions as G2oReadOptions, Tags};
 use graphopt_types::io::{toro, ReadError, WriteError};
 use nalgebra::DMatrix;
 use thiserror::Error;
@@ -46,10 +48,17 @@ pub use format::Format;
 /// What the settings and the outcome are made of, so that a front end (the CLI, the Python
 /// package) needs nothing below this crate.
 pub use graphopt_core::{
-    robust::parse_kernel, solver::Precision as SolverPrecision, AlgorithmKind, Gauge,
-    IterationStats as Iteration, LmSchedule, RobustKernel, SolverKind, StopReason, Summary,
+    gnc::{GncLoss, GncOptions, GncSummary},
+    robust::parse_kernel,
+    solver::Precision as SolverPrecision,
+    AlgorithmKind, Gauge, IterationStats as Iteration, LmSchedule, RobustKernel, SolverKind,
+    StopReason, Summary,
 };
+/// The shipped types, readers and simulators, for layers above the problem API (the CLI's
+/// `simulate` and `plot`) that need no other crate.
+pub use graphopt_types as types;
 pub use graphopt_types::init::{Guess, Start, StartReport};
+pub use graphopt_types::io::g2o::G2oGraph;
 pub use graphopt_types::io::write_atomic;
 
 /// What went wrong, by the stage that failed (the command line maps these to exit codes).
@@ -145,6 +154,10 @@ pub struct ReadOptions {
     /// g2o: create the vertices that edges refer to but no line defines, at the origin (for
     /// edges-only files, to be followed by an initial guess).
     pub create_missing_vertices: bool,
+    /// g2o and TORO: replace each information matrix that is not positive definite by the
+    /// nearest positive-definite one instead of failing (the lines are listed by
+    /// [`Problem::repaired_information`]).
+    pub repair_information: bool,
 }
 
 impl ReadOptions {
@@ -155,6 +168,7 @@ impl ReadOptions {
         Self {
             format,
             create_missing_vertices: matches!(guess, Guess::Global | Guess::SpanningTree),
+            repair_information: false,
         }
     }
 }
@@ -172,6 +186,9 @@ pub struct Problem {
     model: Model,
     format: Format,
     name: String,
+    /// The last optimization's system (structure, solver, symbolic analysis): marginals reuse
+    /// it while the topology is unchanged.
+    system: Option<System>,
 }
 
 /// Robust kernels, and on which edges.
@@ -222,6 +239,12 @@ pub struct Settings {
     pub guess: Guess,
     /// Robust kernels to set first.
     pub robust: Option<Robust>,
+    /// Reject outliers by graduated non-convexity instead of a plain optimization
+    /// ([`Optimizer::optimize_gnc`]): no width to tune; odometry (edges between consecutive
+    /// file ids) and priors are the known inliers. g2o and TORO graphs only; excludes
+    /// [`robust`](Self::robust). Under [`Guess::Auto`] the file's estimate is kept: the global
+    /// initialization has no outlier model, so false closures would bend it.
+    pub gnc: Option<GncOptions>,
 }
 
 impl Default for Settings {
@@ -239,6 +262,7 @@ impl Default for Settings {
             gauge: None,
             guess: Guess::default(),
             robust: None,
+            gnc: None,
         }
     }
 }
@@ -275,6 +299,9 @@ pub struct Outcome {
     pub start: Option<StartReport>,
     /// Edges that got the robust kernel.
     pub robust_edges: usize,
+    /// What graduated non-convexity did ([`Settings::gnc`]): the final weight of every edge,
+    /// the rejected ones ([`Problem::edge_file_ids`] names them), the stages.
+    pub gnc: Option<GncSummary>,
 }
 
 /// A description of a problem (what `graphopt info` prints).
@@ -327,6 +354,7 @@ impl Problem {
             model,
             format,
             name: path.display().to_string(),
+            system: None,
         })
     }
 
@@ -336,25 +364,17 @@ impl Problem {
         options: &ReadOptions,
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<Model, graphopt_types::io::ParseError> {
+        let graph = |tags: &Tags, progress: &mut dyn FnMut(u64, u64)| {
+            let o = G2oReadOptions {
+                create_missing_vertices: options.create_missing_vertices,
+                repair_information: options.repair_information,
+            };
+            G2oGraph::parse_bytes_with_options_and_progress(bytes, tags, o, progress)
+        };
         Ok(match format {
             Format::Bal => Model::Bal(BalProblem::parse_bytes(bytes)?),
-            Format::Toro => Model::Graph(G2oGraph::parse_bytes_with_progress(
-                bytes,
-                &toro::tags(),
-                progress,
-            )?),
-            Format::G2o if options.create_missing_vertices => {
-                let o = G2oReadOptions {
-                    create_missing_vertices: true,
-                    ..Default::default()
-                };
-                Model::Graph(G2oGraph::parse_bytes_with(bytes, &Tags::standard(), o)?)
-            }
-            Format::G2o => Model::Graph(G2oGraph::parse_bytes_with_progress(
-                bytes,
-                &Tags::standard(),
-                progress,
-            )?),
+            Format::Toro => Model::Graph(graph(&toro::tags(), progress)?),
+            Format::G2o => Model::Graph(graph(&Tags::standard(), progress)?),
         })
     }
 
@@ -370,6 +390,7 @@ impl Problem {
             model,
             format,
             name: name.to_string(),
+            system: None,
         })
     }
 
@@ -379,7 +400,24 @@ impl Problem {
             model: Model::Graph(graph),
             format: Format::G2o,
             name: name.to_string(),
+            system: None,
         }
+    }
+
+    /// The built-in simulated world that `graphopt optimize` optimizes when no file is given:
+    /// a 2D Manhattan world ([`World2dConfig::default`](graphopt_types::sim::world2d::World2dConfig),
+    /// 1,000 poses, seed 42), with a one-line description of it.
+    pub fn simulated() -> (Self, String) {
+        use graphopt_types::sim::world2d::{World2d, World2dConfig};
+        const SEED: u64 = 42;
+        let world = World2d::simulate(&World2dConfig::default(), SEED);
+        let about = format!(
+            "a simulated 2D world ({} poses, {} odometry edges, {} loop closures; seed {SEED})",
+            world.graph.graph.num_vertices(),
+            world.odometry_edges,
+            world.loop_closures
+        );
+        (Self::from_graph(world.graph, "simulated-2d"), about)
     }
 
     /// A problem from a BAL problem built in code.
@@ -388,6 +426,7 @@ impl Problem {
             model: Model::Bal(bal),
             format: Format::Bal,
             name: name.to_string(),
+            system: None,
         }
     }
 
@@ -617,12 +656,30 @@ impl Problem {
                 f(&e);
             }
         };
+        if settings.gnc.is_some() {
+            if !matches!(self.model, Model::Graph(_)) {
+                return Err(ProblemError::Unsupported(format!(
+                    "{}: graduated non-convexity works on g2o and TORO graphs, not on BAL problems",
+                    self.name
+                )));
+            }
+            if settings.robust.is_some() {
+                return Err(ProblemError::Unsupported(
+                    "graduated non-convexity sets every edge's weight itself: it takes no robust kernel"
+                        .into(),
+                ));
+            }
+        }
         let options = self.options(settings);
         let gauge_fixed = self.apply_gauge(options.gauge);
         if let Some(id) = gauge_fixed {
             notify(Event::GaugeFixed(id));
         }
-        let start = self.start(settings.guess)?;
+        let guess = match (settings.guess, &settings.gnc) {
+            (Guess::Auto, Some(_)) => Guess::None,
+            (g, _) => g,
+        };
+        let start = self.start(guess)?;
         if let Some(r) = &start {
             notify(Event::Start(r.clone()));
         }
@@ -648,9 +705,34 @@ impl Problem {
             }
         });
         let name = self.name.clone();
-        let mut summary = optimizer
-            .optimize(self.graph_mut())
-            .map_err(|source| ProblemError::Optimize { name, source })?;
+        let fail = |source| ProblemError::Optimize {
+            name: name.clone(),
+            source,
+        };
+        let started = std::time::Instant::now();
+        let (mut summary, gnc) = match (&settings.gnc, &mut self.model) {
+            (Some(gnc), Model::Graph(g)) => {
+                self.system = None;
+                let ids = &g.file_ids;
+                let r = optimizer
+                    .optimize_gnc(
+                        &mut g.graph,
+                        gnc,
+                        graphopt_core::gnc::sequential_inliers(ids),
+                    )
+                    .map_err(fail)?;
+                (r.summary.clone(), Some(r))
+            }
+            _ => {
+                let (mut system, gauge) = optimizer.prepare(self.graph_mut()).map_err(fail)?;
+                let run = optimizer.optimize_system(self.graph_mut(), &mut system);
+                self.system = Some(system);
+                let mut summary = run.map_err(fail)?;
+                summary.gauge_fixed = gauge;
+                (summary, None)
+            }
+        };
+        summary.seconds = started.elapsed().as_secs_f64();
         // The time to converge includes computing the start.
         summary.seconds += start.as_ref().map_or(0.0, |s| s.seconds);
         Ok(Outcome {
@@ -658,19 +740,74 @@ impl Problem {
             gauge_fixed,
             start,
             robust_edges,
+            gnc,
         })
     }
 
     /// Marginal covariances of the vertices with these ids at the current estimate, in each
-    /// vertex's tangent (`oplus`) coordinates ([`graphopt_core::marginals`]).
-    pub fn marginals(&self, ids: &[i64]) -> Result<Vec<DMatrix<f64>>, ProblemError> {
+    /// vertex's tangent (`oplus`) coordinates ([`graphopt_core::marginals`]), from the same
+    /// system and factorization as the last [`optimize`](Self::optimize) (while the graph's
+    /// topology is unchanged; an iterative solver's are only approximate, so after PCG a direct
+    /// one is built), else from a system built by the solver policy.
+    pub fn marginals(&mut self, ids: &[i64]) -> Result<Vec<DMatrix<f64>>, ProblemError> {
         let vs = self.vertices_of(ids, "marginals of")?;
-        graphopt_core::marginals::covariances(self.graph(), &vs, &[])
+        let fail = |name: &str, source| ProblemError::Marginals {
+            name: name.to_string(),
+            source,
+        };
+        let current = self
+            .system
+            .as_ref()
+            .is_some_and(|s| s.structure().is_current(self.graph()) && s.solver().name() != "pcg");
+        if !current {
+            let solver = self.default_solver();
+            if solver == SolverKind::Schur {
+                self.mark_eliminated();
+            }
+            let built = System::new(self.graph(), solver.build_with(Precision::Double))
+                .map_err(|e| fail(&self.name, MarginalsError::Structure(e)))?;
+            self.system = Some(built);
+        }
+        let system = self.system.as_mut().expect("built above");
+        let graph = match &self.model {
+            Model::Graph(g) => &g.graph,
+            Model::Bal(b) => &b.graph,
+        };
+        graphopt_core::marginals::covariances_in(system, graph, &vs, &[])
             .map(|c| c.blocks)
-            .map_err(|source| ProblemError::Marginals {
-                name: self.name.clone(),
-                source,
-            })
+            .map_err(|source| fail(&self.name, source))
+    }
+
+    /// The file ids of the vertices of each of these edges (indices in the order of
+    /// [`Graph::edge_vertex_lists`], as [`GncSummary::rejected`] gives them).
+    pub fn edge_file_ids(&self, edges: &[usize]) -> Vec<Vec<i64>> {
+        let lists: Vec<Vec<AnyVertexId>> = self.graph().edge_vertex_lists().collect();
+        edges
+            .iter()
+            .map(|&k| lists[k].iter().map(|&v| self.id_of(v)).collect())
+            .collect()
+    }
+
+    /// Removes the edges that graduated non-convexity rejected (weight below
+    /// [`graphopt_core::gnc::REJECTED_BELOW`]), so that writing leaves them out; returns how
+    /// many were removed.
+    pub fn drop_rejected(&mut self, gnc: &GncSummary) -> usize {
+        let keep: Vec<bool> = gnc
+            .weights
+            .iter()
+            .map(|&w| w >= graphopt_core::gnc::REJECTED_BELOW)
+            .collect();
+        self.system = None;
+        self.graph_mut().retain_edges(&keep)
+    }
+
+    /// The lines whose information matrix was repaired on reading
+    /// ([`ReadOptions::repair_information`]); empty for BAL problems.
+    pub fn repaired_information(&self) -> &[usize] {
+        match &self.model {
+            Model::Graph(g) => &g.repaired_information,
+            Model::Bal(_) => &[],
+        }
     }
 
     /// The text of the problem in its format.

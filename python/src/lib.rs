@@ -922,7 +922,7 @@ impl Problem {
 
     /// Marginal covariances at the current estimate, `{id: (d, d) array}` in each vertex's
     /// tangent (oplus) coordinates, from the same normal equations as the optimization.
-    fn marginals(&self, py: Python<'_>, ids: Vec<i64>) -> PyResult<Py<PyDict>> {
+    fn marginals(&mut self, py: Python<'_>, ids: Vec<i64>) -> PyResult<Py<PyDict>> {
         let blocks = self.inner.marginals(&ids).map_err(|e| to_py(py, e))?;
         let out = PyDict::new(py);
         for (id, m) in ids.iter().zip(blocks) {

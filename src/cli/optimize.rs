@@ -7,7 +7,6 @@ use graphopt_problem::{
     write_atomic, AlgorithmKind, Event, Format, Guess, LmSchedule, Problem, ReadOptions, Robust,
     RobustKernel, Settings, SolverKind, SolverPrecision, StartReport, Summary,
 };
-use graphopt_types::sim::world2d::{World2d, World2dConfig};
 
 use super::{failure, Failure, EXIT_OPTIMIZE, EXIT_OUTPUT};
 
@@ -94,6 +93,37 @@ pub struct Args {
     /// each vertex's tangent (oplus) coordinates: in the stats JSON as "marginals", else printed.
     #[arg(long, value_delimiter = ',', value_name = "ID,...")]
     marginals: Vec<i64>,
+    /// Reject outliers by graduated non-convexity, with no width to tune: `tls` (truncated least
+    /// squares, the default for `--gnc` alone) or `gm` (Geman-McClure). Odometry (edges between
+    /// consecutive ids) and priors are known inliers; the inlier threshold of an edge is the
+    /// 0.999 chi-square quantile of its dimension; `--guess auto` keeps the file's estimate. The
+    /// stats JSON then reports `rejected_edges` (weight < 0.5) and `rejected_edge_ids`; `-o`
+    /// keeps every edge unless --drop-rejected.
+    #[arg(long, value_name = "LOSS", num_args = 0..=1, default_missing_value = "tls",
+          conflicts_with = "robust_kernel")]
+    gnc: Option<graphopt_problem::GncLoss>,
+    /// With --gnc: the inlier threshold of an edge is the chi-square quantile of its dimension
+    /// at this probability (default 0.999).
+    #[arg(long, value_name = "P", requires = "gnc", value_parser = probability)]
+    gnc_probability: Option<f64>,
+    /// With --gnc: write the output without the rejected edges.
+    #[arg(long, requires = "gnc")]
+    drop_rejected: bool,
+    /// Replace each information matrix that is not positive definite by the nearest positive
+    /// definite one (eigenvalues raised to at least 1e-6 of the largest) instead of stopping
+    /// with an error; `-o` writes the repaired matrices, the stats report `repaired_information`.
+    #[arg(long)]
+    repair_information: bool,
+}
+
+/// `--gnc-probability`: a probability strictly between 0 and 1.
+fn probability(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(p) if p > 0.0 && p < 1.0 => Ok(p),
+        _ => Err(format!(
+            "expected a probability strictly between 0 and 1, found '{s}'"
+        )),
+    }
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -110,19 +140,17 @@ pub fn run(args: Args) -> Result<(), Failure> {
 /// The input file through the problem API, or the simulated world.
 fn load(args: &Args) -> Result<Problem, Failure> {
     let Some(path) = &args.input else {
-        let world = World2d::simulate(&World2dConfig::default(), 42);
+        let (problem, about) = Problem::simulated();
         if !args.quiet {
-            eprintln!(
-                "no input file: optimizing a simulated 2D world ({} poses, {} odometry edges, {} loop closures; seed 42)",
-                world.graph.graph.num_vertices(),
-                world.odometry_edges,
-                world.loop_closures
-            );
+            eprintln!("no input file: optimizing {about}");
         }
-        return Ok(Problem::from_graph(world.graph, "simulated-2d"));
+        return Ok(problem);
     };
     let t = Instant::now();
-    let options = ReadOptions::for_guess(args.format, args.guess);
+    let options = ReadOptions {
+        repair_information: args.repair_information,
+        ..ReadOptions::for_guess(args.format, args.guess)
+    };
     let p = super::progress::read_problem(path, &options)?;
     if !args.quiet {
         let secs = t.elapsed().as_secs_f64();
@@ -143,6 +171,20 @@ fn load(args: &Args) -> Result<Problem, Failure> {
                 );
                 for (tag, n) in &g.skipped {
                     eprintln!("warning: skipped {n} line(s) with unknown tag {tag}");
+                }
+                if !g.repaired_information.is_empty() {
+                    let first: Vec<String> = g
+                        .repaired_information
+                        .iter()
+                        .take(5)
+                        .map(|l| l.to_string())
+                        .collect();
+                    eprintln!(
+                        "note: repaired {} information matrices that were not positive definite (lines {}{})",
+                        g.repaired_information.len(),
+                        first.join(", "),
+                        if g.repaired_information.len() > 5 { ", ..." } else { "" }
+                    );
                 }
                 if !g.created_vertices.is_empty() {
                     eprintln!(
@@ -172,6 +214,14 @@ fn settings(args: &Args) -> Settings {
         robust: args.robust_kernel.as_ref().map(|k| Robust {
             kernel: k.clone(),
             non_sequential: args.robust_non_sequential,
+        }),
+        gnc: args.gnc.map(|loss| {
+            let d = graphopt_problem::GncOptions::default();
+            graphopt_problem::GncOptions {
+                loss,
+                inlier_probability: args.gnc_probability.unwrap_or(d.inlier_probability),
+                ..d
+            }
         }),
         ..Settings::default()
     }
@@ -250,12 +300,66 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
             );
         }
     }
-    let marginals = marginals_json(&p, &args.marginals)?;
+    let marginals = marginals_json(&mut p, &args.marginals)?;
     if let (Some(m), None, false) = (&marginals, &args.stats, args.quiet) {
         let text = serde_json::to_string_pretty(m).expect("json");
         println!("marginal covariances: {text}");
     }
-    write_stats(args, &p, summary, outcome.start.as_ref(), marginals)?;
+    if let (Some(gnc), false) = (&outcome.gnc, args.quiet) {
+        let known = gnc.known_inlier.iter().filter(|&&k| k).count();
+        println!(
+            "gnc {} {} after {} stages: rejected {} of {} edges ({} known inliers); weighted chi2 {:.6}",
+            gnc.loss,
+            gnc.stop.as_str(),
+            gnc.stages,
+            gnc.rejected().len(),
+            gnc.weights.len(),
+            known,
+            summary.final_robust_chi2,
+        );
+    }
+    let mut extra = serde_json::Map::new();
+    if let Some(m) = marginals {
+        extra.insert("marginals".into(), m);
+    }
+    if args.repair_information {
+        let lines = p.repaired_information();
+        extra.insert(
+            "repaired_information".into(),
+            serde_json::json!(lines.len()),
+        );
+        extra.insert(
+            "repaired_information_lines".into(),
+            serde_json::json!(lines),
+        );
+    }
+    if let Some(gnc) = &outcome.gnc {
+        let rejected = gnc.rejected();
+        extra.insert("rejected_edges".into(), serde_json::json!(rejected.len()));
+        extra.insert(
+            "rejected_edge_ids".into(),
+            serde_json::json!(p.edge_file_ids(&rejected)),
+        );
+        extra.insert(
+            "gnc".into(),
+            serde_json::json!({
+                "loss": gnc.loss.as_str(),
+                "stages": gnc.stages,
+                "stop": gnc.stop.as_str(),
+                "mu": gnc.mu,
+                "known_inliers": gnc.known_inlier.iter().filter(|&&k| k).count(),
+                "stage_iterations": gnc.stage_iterations,
+                "readmitted": gnc.readmitted,
+            }),
+        );
+    }
+    write_stats(args, &p, summary, outcome.start.as_ref(), extra)?;
+    if let (Some(gnc), true, Some(_)) = (&outcome.gnc, args.drop_rejected, &args.output) {
+        let dropped = p.drop_rejected(gnc);
+        if !args.quiet {
+            eprintln!("--drop-rejected: writing without the {dropped} rejected edges");
+        }
+    }
     if let Some(path) = &args.output {
         write_output(&p, path, args.quiet)?;
     }
@@ -272,7 +376,7 @@ fn run_inner(args: &Args) -> Result<(), Failure> {
 }
 
 /// `--marginals`: `{"ID": [[row], ...]}`, the covariance blocks at the current estimate.
-fn marginals_json(p: &Problem, ids: &[i64]) -> Result<Option<serde_json::Value>, Failure> {
+fn marginals_json(p: &mut Problem, ids: &[i64]) -> Result<Option<serde_json::Value>, Failure> {
     if ids.is_empty() {
         return Ok(None);
     }
@@ -290,12 +394,12 @@ fn write_stats(
     p: &Problem,
     summary: &Summary,
     start: Option<&StartReport>,
-    marginals: Option<serde_json::Value>,
+    extra: serde_json::Map<String, serde_json::Value>,
 ) -> Result<(), Failure> {
     if let Some(path) = &args.stats {
         let mut json = stats_json(p, summary, start);
-        if let Some(m) = marginals {
-            json["marginals"] = m;
+        for (k, v) in extra {
+            json[k] = v;
         }
         write_atomic(
             path,

@@ -15,9 +15,11 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use graphopt_types::io::g2o::G2oGraph;
-use graphopt_types::io::write_atomic;
-use graphopt_types::{VertexPointXY, VertexPointXYZ, VertexSE2, VertexSE3, VertexSE3Expmap};
+use graphopt_problem::types::{
+    VertexPointXY, VertexPointXYZ, VertexSE2, VertexSE3, VertexSE3Expmap,
+};
+use graphopt_problem::write_atomic;
+use graphopt_problem::G2oGraph;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 

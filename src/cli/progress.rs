@@ -6,8 +6,8 @@
 use std::io::{IsTerminal, Write};
 use std::path::Path;
 
+use graphopt_problem::G2oGraph;
 use graphopt_problem::{Model, Problem, ReadOptions};
-use graphopt_types::io::g2o::G2oGraph;
 
 use super::{failure, Failure, EXIT_INPUT};
 

@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use graphopt_types::sim::world2d::{World2d, World2dConfig};
-use graphopt_types::sim::world3d::{self, Grid3dConfig, Sphere3dConfig};
+use graphopt_problem::types::sim::world2d::{World2d, World2dConfig};
+use graphopt_problem::types::sim::world3d::{self, Grid3dConfig, Sphere3dConfig};
 
-use graphopt_types::io::write_atomic;
+use graphopt_problem::write_atomic;
 
 use super::{Failure, EXIT_OUTPUT};
 
@@ -109,12 +109,12 @@ pub struct TwoD {
 pub fn run(cmd: Command) -> Result<(), Failure> {
     match cmd {
         Command::Ba(a) => {
-            let config = graphopt_types::sim::ba::BaConfig {
+            let config = graphopt_problem::types::sim::ba::BaConfig {
                 num_cameras: a.cameras.max(2),
                 num_points: a.points.max(1),
                 ..Default::default()
             };
-            let world = graphopt_types::sim::ba::simulate(&config, a.seed);
+            let world = graphopt_problem::types::sim::ba::simulate(&config, a.seed);
             let what = format!(
                 "{} cameras, {} points, {} observations",
                 world.problem.cameras.len(),
@@ -202,7 +202,7 @@ fn outliers_arg(f: f64) -> Result<f64, Failure> {
 fn write_world(
     path: &std::path::Path,
     what: &str,
-    write: impl FnOnce(&std::path::Path) -> Result<(), graphopt_types::io::WriteError>,
+    write: impl FnOnce(&std::path::Path) -> Result<(), graphopt_problem::types::io::WriteError>,
 ) -> Result<(), Failure> {
     write(path).map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
     eprintln!("wrote {}: {what}", path.display());

@@ -376,7 +376,11 @@ impl Factor {
             .map_err(|_| SolverError::Factorization("out of memory".into()))?;
         let l_values = vec![0.0; symbolic.len_val()];
         let diag = diagonal_positions(&symbolic);
-        let lower = (order.is_none()
+        // The lower copy spares faer a transpose of an already ordered upper triangle, and is
+        // what the single-precision factor and its refinement work on: a permuted pattern (the
+        // Schur complement's reduced camera system) gets one too when the factor is mixed, so
+        // that the precision asked for reaches every supernodal factorization.
+        let lower = ((order.is_none() || precision == Precision::Mixed)
             && matches!(symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)))
         .then(|| LowerCopy::new(a));
         let mixed = match (&lower, precision) {
@@ -444,6 +448,9 @@ impl Factor {
             for (s, &v) in m.a_values.iter_mut().zip(a.val()) {
                 *s = v as f32;
             }
+            // Relative to the largest diagonal entry, unscaled: a system whose unknowns differ
+            // in scale by many orders (a BAL camera's focal length and distortion) fails here,
+            // as it should: a residual test could not see how inaccurate its f32 step is.
             let single_epsilon = (epsilon / PIVOT_TOLERANCE * SINGLE_PIVOT_TOLERANCE) as f32;
             let a32 = SparseColMatRef::new(lower.pattern.as_ref(), &m.a_values);
             let ok = self
@@ -466,7 +473,9 @@ impl Factor {
                 self.single = true;
                 return Ok(());
             }
-            // A pivot too small for single precision: decide in double precision.
+            // A pivot too small for single precision: double from now on (the values change
+            // little between iterations, so an f32 attempt would fail again).
+            m.disabled = true;
         }
         self.factor_lower_double(epsilon)
     }
@@ -552,7 +561,7 @@ impl Factor {
                 " (f32 factor, f64 conjugate-gradient refinement: {:.2} products with H per solve)",
                 m.solves as f64 / m.rhs.max(1) as f64
             ),
-            Some(_) => " (f64: the f32 refinement did not converge)".to_string(),
+            Some(_) => " (f64: too ill-conditioned for the f32 factor)".to_string(),
             None => String::new(),
         }
     }

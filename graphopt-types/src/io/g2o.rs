@@ -403,6 +403,17 @@ impl G2oGraph {
         Self::parse_impl(bytes, tags, options, &mut |_, _| {})
     }
 
+    /// [`parse_bytes_with`](Self::parse_bytes_with) reporting progress as
+    /// [`parse_bytes_with_progress`](Self::parse_bytes_with_progress) does.
+    pub fn parse_bytes_with_options_and_progress(
+        bytes: &[u8],
+        tags: &Tags,
+        options: ReadOptions,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Self, ParseError> {
+        Self::parse_impl(bytes, tags, options, progress)
+    }
+
     fn parse_impl(
         bytes: &[u8],
         tags: &Tags,
