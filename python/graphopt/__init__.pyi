@@ -55,6 +55,7 @@ class Summary:
     robust_edges: int
     per_iteration: List[Dict[str, Union[int, float, bool]]]
     phase_seconds: Dict[str, float]
+    rejected_edges: List[List[int]]
 
 class Problem:
     """A graph (or BAL problem) with its ids, optimized in place."""
@@ -86,6 +87,7 @@ class Problem:
         parameter_tolerance: Optional[float] = None,
         lm_schedule: Optional[str] = None,
         fix: Optional[Sequence[int]] = None,
+        gnc: Optional[Literal["tls", "gm"]] = None,
     ) -> Summary:
         """Optimize in place with the command line's defaults and policy.
 
@@ -93,7 +95,9 @@ class Problem:
         default: the global initialization when its chi2 is lower than the file's), "none"
         (or None), "global" or "spanning-tree"; tolerances and lm_schedule None: the library's; solver None: Schur complement for
         bundle adjustment, sparse Cholesky otherwise; gauge None: one pose fixed when
-        nothing anchors the graph (BAL: free)."""
+        nothing anchors the graph (BAL: free); gnc "tls" or "gm": reject outliers by
+        graduated non-convexity (odometry known inliers, no width to tune; excludes robust;
+        guess "auto" keeps the file's estimate), the rejected edges in Summary.rejected_edges."""
     def write(self, path: PathLike) -> int:
         """Write in the problem's format, atomically; returns edges not written."""
     def to_text(self) -> str: ...

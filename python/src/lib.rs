@@ -258,6 +258,8 @@ pub struct Summary {
     per_iteration: Vec<Py<PyDict>>,
     /// Seconds per phase: analyze, linearize, factor, solve.
     phase_seconds: Py<PyDict>,
+    /// With `gnc`: the ids of the vertices of each rejected edge (weight < 0.5); else empty.
+    rejected_edges: Vec<Vec<i64>>,
 }
 
 #[pymethods]
@@ -270,7 +272,7 @@ impl Summary {
     }
 }
 
-fn summary(py: Python<'_>, o: &graphopt_problem::Outcome) -> PyResult<Summary> {
+fn summary(py: Python<'_>, o: &graphopt_problem::Outcome, p: &Inner) -> PyResult<Summary> {
     let s: &InnerSummary = &o.summary;
     let per_iteration = s
         .per_iteration
@@ -316,6 +318,10 @@ fn summary(py: Python<'_>, o: &graphopt_problem::Outcome) -> PyResult<Summary> {
         robust_edges: o.robust_edges,
         per_iteration,
         phase_seconds: phases.unbind(),
+        rejected_edges: o
+            .gnc
+            .as_ref()
+            .map_or_else(Vec::new, |g| p.edge_file_ids(&g.rejected())),
     })
 }
 
@@ -559,7 +565,7 @@ impl Problem {
         algorithm = "lm", max_iterations = 100, robust = None, robust_non_sequential = false,
         guess = "auto", solver = None, precision = "mixed", gauge = None,
         relative_tolerance = None, gradient_tolerance = None, parameter_tolerance = None,
-        lm_schedule = None, fix = None
+        lm_schedule = None, fix = None, gnc = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn optimize(
@@ -578,6 +584,7 @@ impl Problem {
         parameter_tolerance: Option<f64>,
         lm_schedule: Option<&str>,
         fix: Option<Vec<i64>>,
+        gnc: Option<&str>,
     ) -> PyResult<Summary> {
         let defaults = Settings::default();
         let settings = Settings {
@@ -606,6 +613,16 @@ impl Problem {
                 })
                 .transpose()
                 .map_err(PyValueError::new_err)?,
+            gnc: gnc
+                .map(|loss| {
+                    parse_enum::<graphopt_problem::GncLoss>(loss).map(|loss| {
+                        graphopt_problem::GncOptions {
+                            loss,
+                            ..Default::default()
+                        }
+                    })
+                })
+                .transpose()?,
         };
         if let Some(ids) = fix {
             self.inner.fix(&ids, "fix").map_err(|e| to_py(py, e))?;
@@ -614,7 +631,7 @@ impl Problem {
         let outcome = py
             .allow_threads(|| inner.optimize(&settings, |_| {}))
             .map_err(|e| to_py(py, e))?;
-        summary(py, &outcome)
+        summary(py, &outcome, &self.inner)
     }
 
     /// Writes the problem in its format (atomically: a failed write leaves an existing file
