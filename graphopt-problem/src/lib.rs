@@ -187,8 +187,9 @@ pub struct Problem {
     format: Format,
     name: String,
     /// The last optimization's system (structure, solver, symbolic analysis): marginals reuse
-    /// it while the topology is unchanged.
-    system: Option<System>,
+    /// it while the topology is unchanged. In a mutex only so that a problem is `Sync` (a
+    /// solver need only be `Send`): it is reached through `&mut self`, never locked.
+    system: Option<Mutex<System>>,
 }
 
 /// Robust kernels, and on which edges.
@@ -726,7 +727,7 @@ impl Problem {
             _ => {
                 let (mut system, gauge) = optimizer.prepare(self.graph_mut()).map_err(fail)?;
                 let run = optimizer.optimize_system(self.graph_mut(), &mut system);
-                self.system = Some(system);
+                self.system = Some(Mutex::new(system));
                 let mut summary = run.map_err(fail)?;
                 summary.gauge_fixed = gauge;
                 (summary, None)
@@ -755,10 +756,14 @@ impl Problem {
             name: name.to_string(),
             source,
         };
-        let current = self
-            .system
-            .as_ref()
-            .is_some_and(|s| s.structure().is_current(self.graph()) && s.solver().name() != "pcg");
+        let graph = match &self.model {
+            Model::Graph(g) => &g.graph,
+            Model::Bal(b) => &b.graph,
+        };
+        let current = self.system.as_mut().is_some_and(|m| {
+            let s = m.get_mut().unwrap_or_else(|poisoned| poisoned.into_inner());
+            s.structure().is_current(graph) && s.solver().name() != "pcg"
+        });
         if !current {
             let solver = self.default_solver();
             if solver == SolverKind::Schur {
@@ -766,9 +771,14 @@ impl Problem {
             }
             let built = System::new(self.graph(), solver.build_with(Precision::Double))
                 .map_err(|e| fail(&self.name, MarginalsError::Structure(e)))?;
-            self.system = Some(built);
+            self.system = Some(Mutex::new(built));
         }
-        let system = self.system.as_mut().expect("built above");
+        let system = self
+            .system
+            .as_mut()
+            .expect("built above")
+            .get_mut()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         let graph = match &self.model {
             Model::Graph(g) => &g.graph,
             Model::Bal(b) => &b.graph,

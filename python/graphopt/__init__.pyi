@@ -120,8 +120,10 @@ class Problem:
         """Covariance blocks in each vertex's tangent (oplus) coordinates."""
 
 def read(path: PathLike, format: Optional[Literal["g2o", "toro", "bal"]] = None,
-         create_missing_vertices: bool = False) -> Problem:
-    """Read a file in any supported format (detected by content; plain or gzip)."""
+         create_missing_vertices: bool = False, repair_information: bool = False) -> Problem:
+    """Read a file in any supported format (detected by content; plain or gzip).
+    repair_information: replace information matrices that are not positive definite by the
+    nearest positive-definite ones instead of raising ParseError."""
 
 def parse(text: str, format: Optional[Literal["g2o", "toro", "bal"]] = None, name: str = "<text>") -> Problem:
     """Parse text in any supported format."""

@@ -997,16 +997,18 @@ fn camera_id(g: &mut G2oGraph, c: &CameraParameters) -> i64 {
 /// gzip-compressed). Raises `graphopt.ParseError` (with file, line, column, token) on bad
 /// input and `OSError` when the file cannot be read.
 #[pyfunction]
-#[pyo3(signature = (path, format = None, create_missing_vertices = false))]
+#[pyo3(signature = (path, format = None, create_missing_vertices = false, repair_information = false))]
 fn read(
     py: Python<'_>,
     path: PathBuf,
     format: Option<&str>,
     create_missing_vertices: bool,
+    repair_information: bool,
 ) -> PyResult<Problem> {
     let options = graphopt_problem::ReadOptions {
         format: format.map(parse_enum::<Format>).transpose()?,
         create_missing_vertices,
+        repair_information,
     };
     let inner = py
         .allow_threads(|| Inner::read_with(&path, &options, &mut |_, _| {}))

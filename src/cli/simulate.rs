@@ -23,9 +23,11 @@ pub enum Command {
     )]
     #[command(name = "3d")]
     ThreeD(ThreeD),
-    /// A bundle-adjustment problem (BAL format): cameras on a circle around a point cloud.
+    /// A bundle-adjustment problem (BAL format): cameras on a circle around a point cloud, or
+    /// (`--layout street`) along a street with points on the facades, each seen by a few
+    /// consecutive cameras, as in the BAL city problems.
     #[command(
-        after_help = "Example:\n  graphopt simulate ba --cameras 32 --points 2000 -o ba.txt --ground-truth ba-truth.txt\n  graphopt optimize ba.txt -o ba-opt.txt"
+        after_help = "Example:\n  graphopt simulate ba --cameras 32 --points 2000 -o ba.txt --ground-truth ba-truth.txt\n  graphopt optimize ba.txt -o ba-opt.txt\n  graphopt simulate ba --layout street --cameras 1778 --points 1000000 -o venice-like.txt"
     )]
     #[command(name = "ba")]
     Ba(BaArgs),
@@ -33,6 +35,10 @@ pub enum Command {
 
 #[derive(clap::Args)]
 pub struct BaArgs {
+    /// Scene: `ring` (cameras around a point cloud: every camera sees most points) or `street`
+    /// (cameras along a street, points on the facades, tracks of 2 to 12 views).
+    #[arg(long, default_value = "ring")]
+    layout: graphopt_problem::types::sim::ba::BaLayout,
     /// Number of cameras.
     #[arg(long, default_value_t = 16)]
     cameras: usize,
@@ -112,6 +118,7 @@ pub fn run(cmd: Command) -> Result<(), Failure> {
             let config = graphopt_problem::types::sim::ba::BaConfig {
                 num_cameras: a.cameras.max(2),
                 num_points: a.points.max(1),
+                layout: a.layout,
                 ..Default::default()
             };
             let world = graphopt_problem::types::sim::ba::simulate(&config, a.seed);

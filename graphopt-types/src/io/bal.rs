@@ -19,13 +19,12 @@
 //! value per line after them) with shortest round-trip numbers, atomically
 //! ([`write_atomic`]), so `parse(to_text(p))` reproduces `p` bit for bit.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use graphopt_core::{Graph, VertexId};
 use nalgebra::{Vector2, Vector3};
 
-use super::{write_atomic, Fields, ParseError, ReadError, WriteError};
+use super::{write_atomic_with, Fields, ParseError, ReadError, WriteError};
 use crate::sba::{EdgeBalProjection, VertexBalCamera};
 use crate::slam3d::VertexPointXYZ;
 
@@ -364,33 +363,44 @@ impl BalProblem {
     /// written.
     pub fn to_text(&self) -> Option<String> {
         let obs = self.observations()?;
-        let mut out = String::with_capacity(40 * obs.len() + 25 * (9 * self.cameras.len()));
-        let _ = writeln!(
-            out,
+        let mut out = Vec::with_capacity(40 * obs.len() + 25 * (9 * self.cameras.len()));
+        self.write_observations(&obs, &mut out).ok()?;
+        String::from_utf8(out).ok()
+    }
+
+    /// Streams the BAL text to `w`: the header, the observations, the cameras, the points.
+    fn write_observations(
+        &self,
+        obs: &[BalObservation],
+        w: &mut dyn std::io::Write,
+    ) -> std::io::Result<()> {
+        writeln!(
+            w,
             "{} {} {}",
             self.cameras.len(),
             self.points.len(),
             obs.len()
-        );
-        for o in &obs {
-            let _ = writeln!(out, "{} {} {} {}", o.camera, o.point, o.uv.x, o.uv.y);
+        )?;
+        for o in obs {
+            writeln!(w, "{} {} {} {}", o.camera, o.point, o.uv.x, o.uv.y)?;
         }
         for i in 0..self.cameras.len() {
             for v in self.camera(i).params() {
-                let _ = writeln!(out, "{v}");
+                writeln!(w, "{v}")?;
             }
         }
         for j in 0..self.points.len() {
             for v in self.point(j).iter() {
-                let _ = writeln!(out, "{v}");
+                writeln!(w, "{v}")?;
             }
         }
-        Some(out)
+        Ok(())
     }
 
-    /// Writes the current estimates to `path` atomically (see [`write_atomic`]).
+    /// Writes the current estimates to `path` atomically (see [`write_atomic`]), streamed
+    /// through a buffer: memory beyond the problem's own is the list of observations.
     pub fn write(&self, path: &Path) -> Result<(), WriteError> {
-        let text = self.to_text().ok_or_else(|| WriteError::Io {
+        let obs = self.observations().ok_or_else(|| WriteError::Io {
             path: path.to_path_buf(),
             source: std::io::Error::new(
                 std::io::ErrorKind::InvalidData,
@@ -398,6 +408,6 @@ impl BalProblem {
                  and points",
             ),
         })?;
-        write_atomic(path, text.as_bytes())
+        write_atomic_with(path, |w| self.write_observations(&obs, w))
     }
 }

@@ -382,6 +382,15 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
 /// Writes `contents` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over the target. On any failure the target is untouched.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
+    write_atomic_with(path, |w| w.write_all(contents))
+}
+
+/// As [`write_atomic`], the contents streamed by `write` into a buffered writer (so that a
+/// large file is never held in memory as one string).
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
     let err = |source| WriteError::Io {
         path: path.to_path_buf(),
         source,
@@ -402,8 +411,9 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
         std::process::id()
     ));
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(contents)?;
+        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        write(&mut f)?;
+        let f = f.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
