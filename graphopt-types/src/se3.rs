@@ -554,6 +554,25 @@ impl SE3<f64> {
         )
     }
 
+    /// `self · a⁻¹ · b` for a constant `self` and any scalar `a`, `b`: the relative pose of
+    /// `b` seen from `a`, then moved by `self` (`Z⁻¹ Xᵢ⁻¹ Xⱼ` of a relative-pose error).
+    ///
+    /// The constant rotation is folded into `a`'s first, `q' = q ⊗ q_a*` (`T × f64`), so that
+    /// what remains is one rotation `R(q') (t_b − t_a)` and one product `q' ⊗ q_b`;
+    /// `self.compose_lifted(&a.inverse_compose(b))` is the same transform with one more
+    /// rotation and one more product (each `T × f64`): on `EdgeSE3`'s `Jet<12>` it takes a
+    /// quarter fewer instructions (callgrind, 2235 → 1708 per edge over sphere2500).
+    #[inline]
+    pub fn compose_between<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> SE3<T> {
+        let q = quat_mul_const_left(&self.0.rotation, &quat_conj(&a.0.rotation));
+        let r = quat_rotate(&q, &(b.translation() - a.translation()));
+        let t = self.translation();
+        SE3::new(
+            Vector3::new(r.x + t.x, r.y + t.y, r.z + t.z),
+            quat_mul(&q, &b.0.rotation),
+        )
+    }
+
     /// `self p` for a constant `self` and any scalar `p` (every product is `T × f64`).
     #[inline]
     pub fn transform_lifted<T: Real>(&self, p: &Vector3<T>) -> Vector3<T> {

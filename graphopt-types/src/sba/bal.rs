@@ -52,7 +52,10 @@ pub fn rodrigues<T: Real>(r: &Vector3<T>) -> Matrix3<T> {
 ///
 /// Autodiff: lifts to `VertexBalCamera<T>`; the seeded lift sets `R + [ε]× R`,
 /// `r + J_l(r)⁻¹ ε` (`J_l` the left Jacobian of SO(3)) and the additive parameters lane by
-/// lane.
+/// lane. `J_l(r)⁻¹` is cached with the rotation matrix, on every update: a camera is seen by
+/// hundreds of points (650 per camera in Ladybug-49), and computing it in every edge's seeded
+/// lift (a `tan`, a square root and two 3×3 products) cost more than a tenth of a BAL
+/// linearization.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VertexBalCamera<T = f64> {
     r: Vector3<T>,
@@ -61,6 +64,14 @@ pub struct VertexBalCamera<T = f64> {
     k1: T,
     k2: T,
     rot: Matrix3<T>,
+    /// `J_l(r)⁻¹` at the value of `r` (`f64` whatever `T`: only the seeded lift reads it).
+    jl_inv: Matrix3<f64>,
+}
+
+/// `J_l(r)⁻¹` at the value of `r`.
+#[inline]
+fn jl_inv_of<T: Real>(r: &Vector3<T>) -> Matrix3<f64> {
+    so3_left_jacobian_inv(&r.map(Real::value))
 }
 
 impl Default for VertexBalCamera {
@@ -94,6 +105,7 @@ impl<T: Real> VertexBalCamera<T> {
             k1,
             k2,
             rot: rodrigues(&r),
+            jl_inv: jl_inv_of(&r),
         }
     }
 
@@ -135,11 +147,18 @@ impl<T: Real> VertexBalCamera<T> {
     }
 
     /// The point in camera coordinates, `P = R X + t` (in front of the camera iff `Pz < 0`).
-    /// Written out: nalgebra's generic product would multiply jets by `1` as jets.
+    /// Written out: nalgebra's generic product would multiply jets by `1` as jets, and on
+    /// `Jet<12>` a `from_fn` over the rows (or a closure per row) is not inlined, which keeps the
+    /// lifted camera in memory: written out, a BAL autodiff linearization takes 582 instructions
+    /// instead of 1294 (callgrind, Ladybug-49).
     #[inline]
     pub fn to_camera(&self, x: &Vector3<T>) -> Vector3<T> {
-        let r = &self.rot;
-        Vector3::from_fn(|i, _| r[(i, 0)] * x.x + r[(i, 1)] * x.y + r[(i, 2)] * x.z + self.t[i])
+        let (r, t) = (&self.rot, &self.t);
+        Vector3::new(
+            r[(0, 0)] * x.x + r[(0, 1)] * x.y + r[(0, 2)] * x.z + t.x,
+            r[(1, 0)] * x.x + r[(1, 1)] * x.y + r[(1, 2)] * x.z + t.y,
+            r[(2, 0)] * x.x + r[(2, 1)] * x.y + r[(2, 2)] * x.z + t.z,
+        )
     }
 
     /// The predicted pixel `f ρ(p) p` of a world point.
@@ -160,6 +179,7 @@ fn bal_oplus<T: Real>(c: &mut VertexBalCamera<T>, d: &[T]) {
     let dw = Vector3::new(d[0], d[1], d[2]);
     c.r = so3_log(&quat_mul(&so3_exp(&dw), &so3_exp(&c.r)));
     c.rot = rodrigues(&c.r);
+    c.jl_inv = jl_inv_of(&c.r);
     c.t += Vector3::new(d[3], d[4], d[5]);
     c.f += d[6];
     c.k1 += d[7];
@@ -184,6 +204,7 @@ impl Lift for VertexBalCamera {
             k1: T::from_f64(self.k1),
             k2: T::from_f64(self.k2),
             rot: self.rot.lift(),
+            jl_inv: self.jl_inv,
         }
     }
 }
@@ -210,7 +231,7 @@ impl AutoDiffVertex for VertexBalCamera {
             1 => jet(rr[(1, j)], [-rr[(2, j)], 0.0, rr[(0, j)]]),
             _ => jet(rr[(2, j)], [rr[(1, j)], -rr[(0, j)], 0.0]),
         });
-        let ji = so3_left_jacobian_inv(&self.r);
+        let ji = &self.jl_inv;
         let r = Vector3::from_fn(|i, _| jet(self.r[i], [ji[(i, 0)], ji[(i, 1)], ji[(i, 2)]]));
         VertexBalCamera {
             r,
@@ -219,6 +240,7 @@ impl AutoDiffVertex for VertexBalCamera {
             k1: Jet::variable(self.k1, o + 7),
             k2: Jet::variable(self.k2, o + 8),
             rot,
+            jl_inv: self.jl_inv,
         }
     }
 }

@@ -77,7 +77,7 @@ impl EdgeSE3 {
     /// The error `toVectorMQT(Z⁻¹ Xᵢ⁻¹ Xⱼ)` with any scalar (`Z⁻¹` stays `f64`).
     #[inline]
     pub fn residual<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> Vector6<T> {
-        mqt_error(&self.inv_measurement.compose_lifted(&a.inverse_compose(b))).0
+        mqt_error(&self.inv_measurement.compose_between(a, b)).0
     }
 
     /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3::residual`].
