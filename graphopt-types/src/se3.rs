@@ -680,6 +680,21 @@ mod tests {
     }
 
     #[test]
+    fn constant_factor_products_match_the_generic_ones() {
+        let a = so3_exp(&Vector3::new(0.3, -1.2, 0.8));
+        let b = so3_exp(&Vector3::new(-2.0, 0.4, 0.1));
+        let left = quat_mul_const_left(&a, &b);
+        assert!((quat_coords(&left) - quat_coords(&quat_mul(&a, &b))).amax() < 1e-15);
+        let za = SE3::exp(&Vector6::new(0.1, 0.2, -0.3, 1.0, -2.0, 0.5));
+        let xa = SE3::exp(&Vector6::new(-0.7, 0.4, 1.3, 0.3, 0.2, -1.0));
+        let xb = SE3::exp(&Vector6::new(0.2, -0.9, 0.6, -1.5, 0.8, 2.0));
+        let between = za.compose_between(&xa, &xb);
+        let reference = za.compose(&xa.inverse_compose(&xb));
+        assert!((between.translation() - reference.translation()).amax() < 1e-14);
+        assert!(between.rotation().angle_to(reference.rotation()) < 1e-14);
+    }
+
+    #[test]
     fn log_near_pi_and_quaternion_sign() {
         let w = Vector3::new(0.0, 0.0, std::f64::consts::PI - 1e-9);
         let t = SE3::exp(&Vector6::new(w.x, w.y, w.z, 1.0, 0.0, 0.0));
