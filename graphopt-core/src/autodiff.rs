@@ -96,6 +96,11 @@ pub trait Real:
     fn abs(self) -> Self;
     /// `√(self² + other²)`.
     fn hypot(self, other: Self) -> Self;
+    /// `1 / self`. On jets this is one product per lane, where `one() / self` divides a
+    /// constant jet (two products and a sum per lane, half of them on its zero lanes).
+    fn recip(self) -> Self {
+        Self::one() / self
+    }
     /// The same derivative with the value replaced by `v` (`f64`: `v` itself). Wrapping an
     /// angle by a multiple of `2π` is such a change: the derivative passes through.
     fn with_value(self, v: f64) -> Self {
@@ -202,6 +207,10 @@ impl Real for f64 {
     fn hypot(self, other: Self) -> Self {
         f64::hypot(self, other)
     }
+    #[inline(always)]
+    fn recip(self) -> Self {
+        f64::recip(self)
+    }
 }
 
 macro_rules! forward_real {
@@ -249,6 +258,10 @@ impl<const N: usize> Real for Jet<N> {
     #[inline(always)]
     fn hypot(self, other: Self) -> Self {
         Jet::hypot(self, other)
+    }
+    #[inline(always)]
+    fn recip(self) -> Self {
+        Jet::recip(self)
     }
 }
 

@@ -135,6 +135,12 @@ impl<const N: usize> Jet<N> {
         let s = self.re.sqrt();
         self.chain(s, 0.5 / s)
     }
+    /// Reciprocal `1 / self`.
+    #[inline]
+    pub fn recip(self) -> Self {
+        let inv = 1.0 / self.re;
+        self.chain(inv, -inv * inv)
+    }
     /// Cube root.
     #[inline]
     pub fn cbrt(self) -> Self {
@@ -459,6 +465,10 @@ mod tests {
             + xr / xr.hypot(yr)
             - 1.0 / xr;
         close(g.eps[0], dg);
+        let h = (x * y).recip();
+        close(h.re, 1.0 / (xr * yr));
+        close(h.eps[0], -1.0 / (xr * xr * yr));
+        close(h.eps[1], -1.0 / (xr * yr * yr));
     }
 
     #[test]

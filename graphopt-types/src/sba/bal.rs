@@ -165,10 +165,11 @@ impl<T: Real> VertexBalCamera<T> {
     #[inline]
     pub fn project(&self, x: &Vector3<T>) -> Vector2<T> {
         let pc = self.to_camera(x);
-        let iz = -T::one() / pc.z;
+        // Constants enter as `f64` (`+ 1.0`, `* -1.0`): a constant jet would add zero lanes.
+        let iz = (pc.z * -1.0).recip();
         let (px, py) = (pc.x * iz, pc.y * iz);
         let r2 = px * px + py * py;
-        let frho = self.f * (T::one() + r2 * (self.k1 + self.k2 * r2));
+        let frho = self.f * (r2 * (self.k1 + self.k2 * r2) + 1.0);
         Vector2::new(frho * px, frho * py)
     }
 }
