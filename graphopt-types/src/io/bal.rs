@@ -79,40 +79,50 @@ impl<'a> Tokens<'a> {
         }
     }
 
-    fn token(&mut self, what: &str) -> Result<&'a str, ParseError> {
+    // What was expected is described by a closure, formatted only on an error: formatting it
+    // for every token was half of the reading time.
+    fn token(&mut self, what: &dyn Fn() -> String) -> Result<&'a str, ParseError> {
         match self.next_token() {
             Some(t) => Ok(t),
             None => Err(ParseError {
                 line: self.fields.line().max(1),
                 column: 0,
                 token: String::new(),
-                expected: format!("{what} (the file ends here: is it truncated?)"),
+                expected: format!("{} (the file ends here: is it truncated?)", what()),
             }),
         }
     }
 
-    fn count(&mut self, what: &str) -> Result<(usize, &'a str), ParseError> {
-        let expected = format!("a non-negative integer ({what})");
+    fn count(&mut self, what: &dyn Fn() -> String) -> Result<(usize, &'a str), ParseError> {
+        let expected = || format!("a non-negative integer ({})", what());
         let tok = self.token(&expected)?;
         match tok.parse::<usize>() {
             Ok(n) => Ok((n, tok)),
-            Err(_) => Err(self.fields.error_at(tok, expected)),
+            Err(_) => Err(self.fields.error_at(tok, expected())),
         }
     }
 
-    fn index(&mut self, what: &str, bound: usize, kind: &str) -> Result<usize, ParseError> {
+    fn index(
+        &mut self,
+        what: &dyn Fn() -> String,
+        bound: usize,
+        kind: &str,
+    ) -> Result<usize, ParseError> {
         let (i, tok) = self.count(what)?;
         if i >= bound {
             return Err(self.fields.error_at(
                 tok,
-                format!("{what} below {bound} (the header announces {bound} {kind})"),
+                format!(
+                    "{} below {bound} (the header announces {bound} {kind})",
+                    what()
+                ),
             ));
         }
         Ok(i)
     }
 
     fn f64(&mut self, what: impl Fn() -> String) -> Result<f64, ParseError> {
-        let tok = self.token(&format!("a number ({})", what()))?;
+        let tok = self.token(&|| format!("a number ({})", what()))?;
         match tok.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
             Ok(_) => Err(self
@@ -295,11 +305,11 @@ impl BalProblem {
     pub fn parse_bytes(bytes: &[u8]) -> Result<Self, ParseError> {
         let text = text_of(bytes)?;
         let mut toks = Tokens::new(text);
-        let (nc, first) = toks.count("number of cameras")?;
+        let (nc, first) = toks.count(&|| "number of cameras".into())?;
         // Positioned now: the header may span lines.
         let mut header_error = toks.fields.error_at(first, "");
-        let (np, _) = toks.count("number of points")?;
-        let (no, _) = toks.count("number of observations")?;
+        let (np, _) = toks.count(&|| "number of points".into())?;
+        let (no, _) = toks.count(&|| "number of observations".into())?;
         // Every value takes at least one character and one separator: a file of `len` bytes
         // holds at most (len + 1) / 2 tokens. Reject counts it cannot hold before allocating.
         let needed = no
@@ -320,8 +330,12 @@ impl BalProblem {
 
         let mut obs = Vec::with_capacity(no);
         for k in 0..no {
-            let c = toks.index(&format!("camera index of observation {k}"), nc, "cameras")?;
-            let p = toks.index(&format!("point index of observation {k}"), np, "points")?;
+            let c = toks.index(
+                &|| format!("camera index of observation {k}"),
+                nc,
+                "cameras",
+            )?;
+            let p = toks.index(&|| format!("point index of observation {k}"), np, "points")?;
             let x = toks.f64(|| format!("x of observation {k}"))?;
             let y = toks.f64(|| format!("y of observation {k}"))?;
             obs.push((c, p, Vector2::new(x, y)));

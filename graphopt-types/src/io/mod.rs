@@ -165,16 +165,22 @@ impl<'a> Fields<'a> {
         }
     }
 
-    /// The next token, if any.
+    /// The next token, if any. Tokens are separated by ASCII whitespace (byte scanning: the
+    /// Unicode-aware `trim_start`/`find(char::is_whitespace)` were a fifth of reading a BAL
+    /// file); any other character belongs to a token, so a stray one is reported in it.
     pub fn next_token(&mut self) -> Option<&'a str> {
-        let s = self.rest.trim_start();
-        if s.is_empty() {
-            self.rest = s;
+        let bytes = self.rest.as_bytes();
+        let Some(start) = bytes.iter().position(|b| !b.is_ascii_whitespace()) else {
+            self.rest = "";
             return None;
-        }
-        let end = s.find(char::is_whitespace).unwrap_or(s.len());
-        let (tok, rest) = s.split_at(end);
-        self.rest = rest;
+        };
+        let end = bytes[start..]
+            .iter()
+            .position(|b| b.is_ascii_whitespace())
+            .map_or(bytes.len(), |e| start + e);
+        // Both ends are next to ASCII bytes (or the ends of the text): char boundaries.
+        let tok = &self.rest[start..end];
+        self.rest = &self.rest[end..];
         Some(tok)
     }
 
@@ -191,33 +197,47 @@ impl<'a> Fields<'a> {
 
     /// The next token as a finite number.
     pub fn f64(&mut self, what: &str) -> Result<f64, ParseError> {
-        let tok = self.token(&format!("a number ({what})"))?;
+        self.f64_described(&|| what.to_string())
+    }
+
+    /// As [`f64`](Self::f64), what was expected described by a closure: the messages are
+    /// formatted only on an error (formatting them for every field was most of a read).
+    fn f64_described(&mut self, what: &dyn Fn() -> String) -> Result<f64, ParseError> {
+        let tok = self
+            .next_token()
+            .ok_or_else(|| self.error_line(format!("a number ({})", what())))?;
         match tok.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
-            Ok(_) => Err(self.error_at(tok, format!("a finite number ({what})"))),
-            Err(_) => Err(self.error_at(tok, format!("a number ({what})"))),
+            Ok(_) => Err(self.error_at(tok, format!("a finite number ({})", what()))),
+            Err(_) => Err(self.error_at(tok, format!("a number ({})", what()))),
         }
     }
 
     /// The next token as an integer id.
     pub fn id(&mut self, what: &str) -> Result<i64, ParseError> {
-        let tok = self.token(&format!("an integer id ({what})"))?;
+        let expected = || format!("an integer id ({what})");
+        let tok = self
+            .next_token()
+            .ok_or_else(|| self.error_line(expected()))?;
         tok.parse::<i64>()
-            .map_err(|_| self.error_at(tok, format!("an integer id ({what})")))
+            .map_err(|_| self.error_at(tok, expected()))
     }
 
     /// The next token as a non-negative count.
     pub fn count(&mut self, what: &str) -> Result<usize, ParseError> {
-        let tok = self.token(&format!("a non-negative integer ({what})"))?;
+        let expected = || format!("a non-negative integer ({what})");
+        let tok = self
+            .next_token()
+            .ok_or_else(|| self.error_line(expected()))?;
         tok.parse::<usize>()
-            .map_err(|_| self.error_at(tok, format!("a non-negative integer ({what})")))
+            .map_err(|_| self.error_at(tok, expected()))
     }
 
     /// `N` numbers.
     pub fn array<const N: usize>(&mut self, what: &str) -> Result<[f64; N], ParseError> {
         let mut out = [0.0; N];
         for (i, v) in out.iter_mut().enumerate() {
-            *v = self.f64(&format!("{what} #{}", i + 1))?;
+            *v = self.f64_described(&|| format!("{what} #{}", i + 1))?;
         }
         Ok(out)
     }
@@ -234,7 +254,7 @@ impl<'a> Fields<'a> {
         let first = self.rest.trim_start();
         for i in 0..N {
             for j in i..N {
-                let v = self.f64(&format!("{what} entry ({},{})", i + 1, j + 1))?;
+                let v = self.f64_described(&|| format!("{what} entry ({},{})", i + 1, j + 1))?;
                 m[(i, j)] = v;
                 m[(j, i)] = v;
             }
