@@ -99,6 +99,15 @@ pub trait EdgeFamily: Send + Sync {
         layout: &FamilyLayout,
         acc: &mut Accumulator<'_>,
     ) -> f64;
+    /// Width `D` of the edge Jacobian: the sum of its vertices' tangent dimensions.
+    fn jacobian_width(&self) -> usize;
+    /// Linearizes the edges listed in `edges` (indices in this family) and writes each one's
+    /// local system into `cache`, grown to `len() · (D² + D)` entries if shorter: at
+    /// `e · (D² + D)`, `Jᵀ Ω' J` (`D × D`, both triangles, column-major), then `Jᵀ Ω' e`, with
+    /// `Ω'` the information reweighted by the edge's robust kernel and weight as in
+    /// [`linearize`](Self::linearize). The incremental optimizer keeps these local systems
+    /// between updates and relinearizes only the edges whose vertices moved.
+    fn linearize_into(&self, stores: &VertexStores, edges: &[u32], cache: &mut Vec<f64>);
     /// Downcasting support.
     fn as_any(&self) -> &dyn Any;
     /// Downcasting support.
@@ -463,6 +472,41 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
         acc: &mut Accumulator<'_>,
     ) -> f64 {
         self.accumulate_any(stores, layout, acc, None)
+    }
+
+    fn jacobian_width(&self) -> usize {
+        D
+    }
+
+    fn linearize_into(&self, stores: &VertexStores, edges: &[u32], cache: &mut Vec<f64>) {
+        let stride = D * D + D;
+        if cache.len() < self.edges.len() * stride {
+            cache.resize(self.edges.len() * stride, 0.0);
+        }
+        let st = <Ed::Vertices as VertexSet>::stores(stores);
+        for &e in edges {
+            let e = e as usize;
+            let mut buf = [0u32; 8];
+            let n = self.locals(e, &mut buf);
+            let x = <Ed::Vertices as VertexSet>::fetch(st, &buf[..n]);
+            let edge = &self.edges[e];
+            let (err, jac) = edge.linearize(x);
+            let kernel = self.kernels.get(e).and_then(|k| k.as_deref());
+            let weight = self.weights.get(e).copied().unwrap_or(1.0);
+            let local = robust_local_system(&err, &jac, edge.information(), kernel, weight);
+            let out = &mut cache[e * stride..(e + 1) * stride];
+            for c in 0..D {
+                for r in 0..D {
+                    // Only the upper triangle of the local system is computed.
+                    out[c * D + r] = if r <= c {
+                        local.h[(r, c)]
+                    } else {
+                        local.h[(c, r)]
+                    };
+                }
+            }
+            out[D * D..].copy_from_slice(local.b.as_slice());
+        }
     }
 
     fn as_any(&self) -> &dyn Any {

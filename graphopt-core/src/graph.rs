@@ -23,6 +23,8 @@ pub(crate) trait AnyStore: Send + Sync {
     fn clone_box(&self) -> Box<dyn AnyStore>;
     fn copy_from(&mut self, other: &dyn AnyStore);
     fn type_name(&self) -> &'static str;
+    /// Sets vertex `local` to a copy of the same vertex in `other` (a store of the same type).
+    fn assign_one(&mut self, other: &dyn AnyStore, local: usize);
 }
 
 impl<V: Vertex> AnyStore for Vec<V> {
@@ -51,12 +53,19 @@ impl<V: Vertex> AnyStore for Vec<V> {
     fn type_name(&self) -> &'static str {
         std::any::type_name::<V>()
     }
+    fn assign_one(&mut self, other: &dyn AnyStore, local: usize) {
+        let other = other
+            .as_any()
+            .downcast_ref::<Vec<V>>()
+            .expect("store of the same type");
+        self[local].clone_from(&other[local]);
+    }
 }
 
 /// All vertex stores of a graph, indexed by vertex type.
 #[derive(Default)]
 pub struct VertexStores {
-    stores: Vec<Box<dyn AnyStore>>,
+    pub(crate) stores: Vec<Box<dyn AnyStore>>,
     types: Vec<TypeId>,
     index: HashMap<TypeId, usize>,
 }
@@ -71,6 +80,27 @@ impl VertexStores {
                 .expect("store registered under its own TypeId"),
             None => &[],
         }
+    }
+
+    /// A copy of every store (same types, same store indices).
+    pub(crate) fn clone_all(&self) -> Self {
+        Self {
+            stores: self.stores.iter().map(|s| s.clone_box()).collect(),
+            types: self.types.clone(),
+            index: self.index.clone(),
+        }
+    }
+
+    /// Appends a vertex to the store of `V`; returns its store index and local index.
+    pub(crate) fn push<V: Vertex>(&mut self, v: V) -> (usize, usize) {
+        let (s, vec) = self.get_mut_or_insert::<V>();
+        vec.push(v);
+        (s, vec.len() - 1)
+    }
+
+    /// Mutable access to one vertex of type `V`.
+    pub(crate) fn get_one_mut<V: Vertex>(&mut self, local: usize) -> &mut V {
+        &mut self.get_mut_or_insert::<V>().1[local]
     }
 
     fn get_mut_or_insert<V: Vertex>(&mut self) -> (usize, &mut Vec<V>) {

@@ -94,6 +94,18 @@ pub(crate) fn factor_pattern(
     Ok((l.col_ptr().to_vec(), l.row_idx().to_vec()))
 }
 
+/// AMD on a symmetric block graph given as its upper pattern (rows `i ≤ j` of each column `j`,
+/// sorted, diagonal included): the old index at each new position.
+pub(crate) fn amd_upper(
+    n: usize,
+    col_ptr: &[usize],
+    row_idx: &[usize],
+) -> Result<Vec<usize>, SolverError> {
+    amd_of(SymbolicSparseColMatRef::new_checked(
+        n, n, col_ptr, None, row_idx,
+    ))
+}
+
 fn amd_of(sym: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, SolverError> {
     let nb = sym.ncols();
     let mut perm = vec![0usize; nb];

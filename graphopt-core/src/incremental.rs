@@ -1,0 +1,1033 @@
+//! Incremental optimization: add vertices and edges online and re-solve only what changed
+//! (iSAM2's algorithm, Kaess et al. 2012, on a block Cholesky factor).
+//!
+//! An online SLAM system adds a pose and its measurements many times a second and needs the
+//! new estimate at once; re-running a batch optimization each time redoes the whole
+//! factorization. [`Incremental`] owns a graph and keeps, between updates:
+//!
+//! - a **linearization point** per vertex and the linearized local system (`Jᵀ Ω J`,
+//!   `Jᵀ Ω e`) of every edge at it;
+//! - a block Cholesky factor `H = L Lᵀ` of the Gauss-Newton system at those points, in an
+//!   elimination order built incrementally, with the forward-substituted right-hand side `y`
+//!   (`L y = −b`), so that the estimate is `x = x_lin ⊞ Δ` with `Lᵀ Δ = y`.
+//!
+//! An [`update`](Incremental::update) takes the vertices and edges added since the last one and:
+//!
+//! 1. **fluid relinearization**: every `relinearize_skip` updates, each vertex whose `Δ` has an
+//!    entry of magnitude at least `relinearize_threshold` gets its linearization point moved
+//!    to its estimate (and `Δ` reset to 0); the edges touching it are linearized again, as are
+//!    the new edges;
+//! 2. the **affected set** is the closure under elimination-tree ancestors of the vertices of
+//!    those edges. Columns of `L` outside it are unchanged: a column depends only on the
+//!    entries of `H` in its elimination subtree. The affected columns are eliminated again,
+//!    after every unaffected one, in a fresh fill-reducing order of the affected part (AMD,
+//!    with the vertices of new edges last, as iSAM2's constrained COLAMD), so the newest
+//!    vertices sit at the root and the next update, which touches them again, stays small.
+//!    The unaffected columns enter that elimination through their stored blocks (left-looking,
+//!    `L_{·k} L_{ak}ᵀ` for every column `k` with a block in row `a`): the matrix form of
+//!    iSAM2's cached boundary factors;
+//! 3. **partial back-substitution**: `Δ` is recomputed for the affected vertices, then down the
+//!    tree into a subtree only while some vertex above it changed by more than
+//!    `wildfire_threshold` (iSAM2's wildfire); the graph's estimates are `x_lin ⊞ Δ` of the
+//!    vertices recomputed.
+//!
+//! With `relinearize_threshold = 0` and `relinearize_skip = 1` every vertex is relinearized at
+//! every update, every column is affected, and an update is exactly one Gauss-Newton step
+//! from the current estimate.
+//!
+//! Every vertex and edge type works (shipped, hand-written, derive-generated), with robust
+//! kernels and edge weights applied at each linearization. Fixed vertices stay out of the
+//! system (they anchor the gauge); a vertex enters the system with its first edge, so a pose
+//! may be added before its measurements.
+
+use std::time::Instant;
+
+use crate::edge::Edge;
+use crate::error::{GraphError, OptimizeError, SolverError};
+use crate::graph::{Graph, VertexStores};
+use crate::solver::block_cholesky::{dense_llt, solve_lower_transpose_right};
+use crate::solver::ordering::amd_upper;
+use crate::solver::PIVOT_TOLERANCE;
+use crate::vertex::{AnyVertexId, Vertex, VertexId};
+
+const NONE: u32 = u32::MAX;
+
+/// Settings of an [`Incremental`] optimizer; the defaults are GTSAM's `ISAM2Params`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IncrementalOptions {
+    /// A vertex is relinearized when an entry of its `Δ` (tangent coordinates, since its
+    /// linearization point) reaches this magnitude. 0 relinearizes every vertex.
+    pub relinearize_threshold: f64,
+    /// Relinearization is checked every this many updates (1: at every update).
+    pub relinearize_skip: usize,
+    /// Back-substitution descends into a subtree only when a vertex above it changed by more
+    /// than this (largest entry of the change of `Δ`). 0 recomputes every `Δ`.
+    pub wildfire_threshold: f64,
+    /// Every this many updates, the factor's size is compared with a fresh AMD ordering's;
+    /// 0 never checks.
+    pub fill_check_interval: usize,
+    /// When the factor holds more than this many times the entries of a fresh ordering's, the
+    /// next update reorders and refactors everything.
+    pub max_fill_ratio: f64,
+}
+
+impl Default for IncrementalOptions {
+    fn default() -> Self {
+        Self {
+            relinearize_threshold: 0.1,
+            relinearize_skip: 10,
+            wildfire_threshold: 0.001,
+            fill_check_interval: 500,
+            max_fill_ratio: 2.0,
+        }
+    }
+}
+
+/// What one [`Incremental::update`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Vertices that entered the linear system.
+    pub new_vertices: usize,
+    /// Edges that entered the problem.
+    pub new_edges: usize,
+    /// Vertices whose linearization point moved.
+    pub relinearized: usize,
+    /// Edges linearized (new ones and those of relinearized vertices).
+    pub linearized_edges: usize,
+    /// Block columns of `L` eliminated again (the affected set).
+    pub affected: usize,
+    /// Vertices whose `Δ` was recomputed.
+    pub recomputed: usize,
+    /// Whether every column was reordered and refactored.
+    pub full: bool,
+    /// Scalar entries stored for `L` after the update.
+    pub factor_entries: usize,
+    /// Wall time of the update, in seconds.
+    pub seconds: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct EdgeRef {
+    fam: u32,
+    e: u32,
+}
+
+/// Block column `v` of `L`: the diagonal block and one block per row (a later vertex).
+#[derive(Default)]
+struct Column {
+    /// Row vertices of the off-diagonal blocks; sorted by position when the column was made
+    /// (so the first is the elimination-tree parent).
+    rows: Vec<u32>,
+    /// First row of each off-diagonal block in the panel.
+    offs: Vec<u32>,
+    /// Rows of the panel: the vertex's dimension plus those of its row blocks.
+    m: usize,
+    /// `m × d`, column-major: the diagonal block (lower triangle), then the row blocks.
+    panel: Vec<f64>,
+    /// The forward-substituted right-hand side, `d` entries.
+    y: Vec<f64>,
+}
+
+/// An incremental optimizer (iSAM2-class): see the [module documentation](self).
+///
+/// ```
+/// use graphopt_core::incremental::{Incremental, IncrementalOptions};
+/// use graphopt_core::{Edge, Vertex, VertexId};
+/// use graphopt_core::nalgebra::{SMatrix, SVector};
+/// #[derive(Clone, Debug)]
+/// struct P(f64);
+/// impl Vertex for P { const DIM: usize = 1; fn oplus(&mut self, d: &[f64]) { self.0 += d[0]; } }
+/// #[derive(Clone, Debug)]
+/// struct Diff((VertexId<P>, VertexId<P>), f64, SMatrix<f64, 1, 1>);
+/// impl Edge<1, 2> for Diff {
+///     type Vertices = (P, P);
+///     fn vertices(&self) -> (VertexId<P>, VertexId<P>) { self.0 }
+///     fn information(&self) -> &SMatrix<f64, 1, 1> { &self.2 }
+///     fn error(&self, (a, b): (&P, &P)) -> SVector<f64, 1> {
+///         SVector::<f64, 1>::new(b.0 - a.0 - self.1)
+///     }
+/// }
+/// let mut inc = Incremental::new(IncrementalOptions::default());
+/// let a = inc.add_vertex(P(0.0));
+/// inc.set_fixed(a, true).unwrap();
+/// let mut prev = a;
+/// for k in 1..=3 {
+///     let v = inc.add_vertex(P(0.0));
+///     inc.add_edge(Diff((prev, v), 1.0, SMatrix::<f64, 1, 1>::new(1.0))).unwrap();
+///     inc.update().unwrap();
+///     // The edges are linear: one step solves them (to the numeric Jacobian's precision).
+///     assert!((inc.graph().vertex(v).0 - k as f64).abs() < 1e-6);
+///     prev = v;
+/// }
+/// ```
+pub struct Incremental {
+    /// The estimate: `x_lin ⊞ Δ` for every vertex in the system, the initial estimate of the
+    /// others.
+    graph: Graph,
+    /// The linearization point of every vertex (same stores as the graph's).
+    lin: VertexStores,
+    /// Settings.
+    pub options: IncrementalOptions,
+    updates: usize,
+    needs_full: bool,
+
+    // Per vertex (by insertion index).
+    dim: Vec<usize>,
+    doff: Vec<usize>,
+    delta: Vec<f64>,
+    revealed: Vec<bool>,
+    in_sys: Vec<bool>,
+    pos: Vec<u64>,
+    parent: Vec<u32>,
+    children: Vec<Vec<u32>>,
+    cols: Vec<Column>,
+    /// Columns `k` with a block in row `v`, and that block's index in column `k`.
+    row_list: Vec<Vec<(u32, u32)>>,
+    /// Edges in the problem that touch the (free) vertex.
+    vertex_edges: Vec<Vec<EdgeRef>>,
+    /// Edges waiting for this (held back) vertex.
+    pending_of: Vec<Vec<EdgeRef>>,
+    /// Vertices in the system, in the order they entered.
+    active: Vec<u32>,
+    next_pos: u64,
+    factor_entries: usize,
+
+    // Per edge family.
+    known_edges: Vec<usize>,
+    cache: Vec<Vec<f64>>,
+    missing: Vec<Vec<u8>>,
+    entering: Vec<EdgeRef>,
+
+    // Scratch marks: `mark[v] == epoch` means marked in the current pass.
+    epoch: u32,
+    mark: Vec<u32>,
+    mark2: Vec<u32>,
+    local: Vec<u32>,
+    edge_mark: Vec<Vec<u32>>,
+    /// Scratch of the numeric factorization: each row vertex's offset in the current panel.
+    rowmap: Vec<u32>,
+}
+
+impl Incremental {
+    /// An empty problem.
+    pub fn new(options: IncrementalOptions) -> Self {
+        Self::from_graph(Graph::new(), options)
+    }
+
+    /// Takes over a graph: its vertices and edges enter the problem at the first update.
+    pub fn from_graph(graph: Graph, options: IncrementalOptions) -> Self {
+        let mut s = Self::empty(graph, options);
+        s.sync_vertices(true);
+        s
+    }
+
+    /// Takes over a graph but holds its vertices back: each enters with
+    /// [`reveal`](Self::reveal), and an edge enters at the first update after all its vertices
+    /// have been revealed. This replays a recorded problem in any order without copying its
+    /// (typed) edges.
+    pub fn holding_back(graph: Graph, options: IncrementalOptions) -> Self {
+        let mut s = Self::empty(graph, options);
+        s.sync_vertices(false);
+        s
+    }
+
+    fn empty(graph: Graph, options: IncrementalOptions) -> Self {
+        let lin = graph.stores.clone_all();
+        Self {
+            graph,
+            lin,
+            options,
+            updates: 0,
+            needs_full: false,
+            dim: Vec::new(),
+            doff: Vec::new(),
+            delta: Vec::new(),
+            revealed: Vec::new(),
+            in_sys: Vec::new(),
+            pos: Vec::new(),
+            parent: Vec::new(),
+            children: Vec::new(),
+            cols: Vec::new(),
+            row_list: Vec::new(),
+            vertex_edges: Vec::new(),
+            pending_of: Vec::new(),
+            active: Vec::new(),
+            next_pos: 0,
+            factor_entries: 0,
+            known_edges: Vec::new(),
+            cache: Vec::new(),
+            missing: Vec::new(),
+            entering: Vec::new(),
+            epoch: 0,
+            mark: Vec::new(),
+            mark2: Vec::new(),
+            local: Vec::new(),
+            edge_mark: Vec::new(),
+            rowmap: Vec::new(),
+        }
+    }
+
+    /// The graph at the current estimate (`x_lin ⊞ Δ`, as of the last update).
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    /// The graph at the current estimate, giving up the incremental state.
+    pub fn into_graph(self) -> Graph {
+        self.graph
+    }
+
+    /// Number of updates run.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
+    /// Scalar entries stored for `L`.
+    pub fn factor_entries(&self) -> usize {
+        self.factor_entries
+    }
+
+    /// Adds a vertex with its initial estimate. It enters the linear system with its first
+    /// edge.
+    pub fn add_vertex<V: Vertex>(&mut self, estimate: V) -> VertexId<V> {
+        self.lin.push(estimate.clone());
+        let id = self.graph.add_vertex(estimate);
+        self.sync_vertices(true);
+        id
+    }
+
+    /// Adds an edge; it enters the problem at the next update (once its vertices are revealed).
+    pub fn add_edge<Ed, const E: usize, const D: usize>(
+        &mut self,
+        edge: Ed,
+    ) -> Result<(), GraphError>
+    where
+        Ed: Edge<E, D>,
+    {
+        self.graph.add_edge(edge)
+    }
+
+    /// Sets the robust kernel of the edges of type `Ed` not yet linearized (see
+    /// [`Graph::set_robust_kernel`]); edges already in the system get it when relinearized.
+    pub fn set_robust_kernel<Ed: Edge<E, D>, const E: usize, const D: usize>(
+        &mut self,
+        kernel: Option<std::sync::Arc<dyn crate::robust::RobustKernel>>,
+    ) {
+        self.graph.set_robust_kernel::<Ed, E, D>(kernel);
+    }
+
+    /// Holds a vertex constant, or releases it; only before it has entered the system.
+    pub fn set_fixed(
+        &mut self,
+        id: impl Into<AnyVertexId>,
+        fixed: bool,
+    ) -> Result<(), IncrementalError> {
+        let v = id.into().index();
+        if self.in_sys.get(v).copied().unwrap_or(false) {
+            return Err(IncrementalError::InSystem { index: v });
+        }
+        self.graph.set_fixed(AnyVertexId(v as u32), fixed);
+        Ok(())
+    }
+
+    /// Sets the initial estimate of a vertex that has not entered the system yet (e.g. a held
+    /// back pose, from the current estimate of its predecessor).
+    pub fn set_estimate<V: Vertex>(
+        &mut self,
+        id: VertexId<V>,
+        estimate: V,
+    ) -> Result<(), IncrementalError> {
+        let v = id.index();
+        if self.in_sys.get(v).copied().unwrap_or(false) {
+            return Err(IncrementalError::InSystem { index: v });
+        }
+        *self.lin.get_one_mut::<V>(id.local as usize) = estimate.clone();
+        *self.graph.vertex_mut(id) = estimate;
+        Ok(())
+    }
+
+    /// Reveals a held-back vertex (see [`holding_back`](Self::holding_back)): the edges whose
+    /// vertices are then all revealed enter at the next update.
+    pub fn reveal(&mut self, id: impl Into<AnyVertexId>) {
+        let v = id.into().index();
+        if v >= self.revealed.len() || self.revealed[v] {
+            return;
+        }
+        self.revealed[v] = true;
+        for er in std::mem::take(&mut self.pending_of[v]) {
+            let m = &mut self.missing[er.fam as usize][er.e as usize];
+            *m -= 1;
+            if *m == 0 {
+                self.entering.push(er);
+            }
+        }
+    }
+
+    /// Whether a vertex is in the linear system.
+    pub fn in_system(&self, id: impl Into<AnyVertexId>) -> bool {
+        self.in_sys.get(id.into().index()).copied().unwrap_or(false)
+    }
+
+    /// Registers vertices added to the graph since the last call.
+    fn sync_vertices(&mut self, revealed: bool) {
+        let n = self.graph.num_vertices();
+        for v in self.dim.len()..n {
+            let d = self.graph.vertex_dim(AnyVertexId(v as u32));
+            self.dim.push(d);
+            self.doff.push(self.delta.len());
+            self.delta.resize(self.delta.len() + d, 0.0);
+            self.revealed.push(revealed);
+            self.in_sys.push(false);
+            self.pos.push(0);
+            self.parent.push(NONE);
+            self.children.push(Vec::new());
+            self.cols.push(Column::default());
+            self.row_list.push(Vec::new());
+            self.vertex_edges.push(Vec::new());
+            self.pending_of.push(Vec::new());
+            self.mark.push(0);
+            self.mark2.push(0);
+            self.local.push(NONE);
+        }
+    }
+
+    /// Registers edges added since the last call: they enter now, or wait for their vertices.
+    fn sync_edges(&mut self) {
+        self.sync_vertices(true);
+        let nf = self.graph.families.len();
+        self.known_edges.resize(nf, 0);
+        self.cache.resize_with(nf, Vec::new);
+        self.missing.resize_with(nf, Vec::new);
+        self.edge_mark.resize_with(nf, Vec::new);
+        for f in 0..nf {
+            let fam = &self.graph.families[f];
+            let len = fam.len();
+            self.missing[f].resize(len, 0);
+            self.edge_mark[f].resize(len, 0);
+            for e in self.known_edges[f]..len {
+                let er = EdgeRef {
+                    fam: f as u32,
+                    e: e as u32,
+                };
+                let mut missing = 0u8;
+                for &(g, _) in fam.edge_vertices(e) {
+                    if !self.revealed[g as usize] {
+                        missing += 1;
+                        self.pending_of[g as usize].push(er);
+                    }
+                }
+                self.missing[f][e] = missing;
+                if missing == 0 {
+                    self.entering.push(er);
+                }
+            }
+            self.known_edges[f] = len;
+        }
+    }
+
+    /// A fresh mark value. A pass uses `epoch` and two variants of it with a high bit set
+    /// (`| 1 << 31`, `| 1 << 30`), so epochs stay below `2²⁹`; past that every mark is reset.
+    fn next_epoch(&mut self) -> u32 {
+        self.epoch += 1;
+        if self.epoch >= 1 << 29 {
+            self.mark.iter_mut().for_each(|m| *m = 0);
+            self.mark2.iter_mut().for_each(|m| *m = 0);
+            self.edge_mark
+                .iter_mut()
+                .for_each(|f| f.iter_mut().for_each(|m| *m = 0));
+            self.epoch = 1;
+        }
+        self.epoch
+    }
+
+    fn is_free(&self, g: usize) -> bool {
+        !self.graph.entry(g).fixed
+    }
+
+    /// Sets the graph's estimate of `v` to `x_lin ⊞ Δ`.
+    fn write_estimate(&mut self, v: usize) {
+        let e = *self.graph.entry(v);
+        let s = e.store as usize;
+        let store = &mut self.graph.stores.stores[s];
+        store.assign_one(self.lin.stores[s].as_ref(), e.local as usize);
+        store.oplus(
+            e.local as usize,
+            &self.delta[self.doff[v]..self.doff[v] + self.dim[v]],
+        );
+    }
+
+    /// Adds the vertices and edges given since the last update, relinearizes what moved,
+    /// refactors the affected part of the system and updates the estimate.
+    ///
+    /// On an error (a singular system: a part of the graph that nothing anchors) the estimate
+    /// is unchanged, the new edges stay in the problem, and the next update refactors
+    /// everything.
+    pub fn update(&mut self) -> Result<UpdateStats, OptimizeError> {
+        let t = Instant::now();
+        self.sync_edges();
+        self.updates += 1;
+        let entering = std::mem::take(&mut self.entering);
+        let mut stats = UpdateStats {
+            new_edges: entering.len(),
+            ..Default::default()
+        };
+        let epoch = self.next_epoch();
+
+        // New edges: their free vertices enter the system.
+        for &er in &entering {
+            self.edge_mark[er.fam as usize][er.e as usize] = epoch;
+            let vs: Vec<u32> = self.graph.families[er.fam as usize]
+                .edge_vertices(er.e as usize)
+                .iter()
+                .map(|&(g, _)| g)
+                .collect();
+            for g in vs {
+                let g = g as usize;
+                if !self.is_free(g) {
+                    continue;
+                }
+                if !self.in_sys[g] {
+                    self.in_sys[g] = true;
+                    self.active.push(g as u32);
+                    stats.new_vertices += 1;
+                }
+                self.vertex_edges[g].push(er);
+            }
+        }
+        let mut lin_edges = entering.clone();
+
+        // Fluid relinearization.
+        let skip = self.options.relinearize_skip.max(1);
+        if self.updates % skip == 0 {
+            let thr = self.options.relinearize_threshold;
+            for i in 0..self.active.len() {
+                let v = self.active[i] as usize;
+                let d = &self.delta[self.doff[v]..self.doff[v] + self.dim[v]];
+                let big = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                if big >= thr {
+                    let e = *self.graph.entry(v);
+                    let s = e.store as usize;
+                    self.lin.stores[s]
+                        .assign_one(self.graph.stores.stores[s].as_ref(), e.local as usize);
+                    self.delta[self.doff[v]..self.doff[v] + self.dim[v]]
+                        .iter_mut()
+                        .for_each(|x| *x = 0.0);
+                    stats.relinearized += 1;
+                    for &er in &self.vertex_edges[v] {
+                        let m = &mut self.edge_mark[er.fam as usize][er.e as usize];
+                        if *m != epoch {
+                            *m = epoch;
+                            lin_edges.push(er);
+                        }
+                    }
+                }
+            }
+        }
+        stats.linearized_edges = lin_edges.len();
+        lin_edges.sort_unstable_by_key(|er| (er.fam, er.e));
+        let mut start = 0;
+        while start < lin_edges.len() {
+            let f = lin_edges[start].fam;
+            let end = start + lin_edges[start..].partition_point(|er| er.fam == f);
+            let ids: Vec<u32> = lin_edges[start..end].iter().map(|er| er.e).collect();
+            self.graph.families[f as usize].linearize_into(
+                &self.lin,
+                &ids,
+                &mut self.cache[f as usize],
+            );
+            start = end;
+        }
+
+        // The affected set: ancestors of every vertex of a (re)linearized edge.
+        let mut last = Vec::new();
+        for &er in &entering {
+            for &(g, _) in self.graph.families[er.fam as usize].edge_vertices(er.e as usize) {
+                if self.is_free(g as usize) && self.mark2[g as usize] != epoch {
+                    self.mark2[g as usize] = epoch;
+                    last.push(g);
+                }
+            }
+        }
+        if self.options.fill_check_interval > 0
+            && self.updates % self.options.fill_check_interval == 0
+            && !self.active.is_empty()
+        {
+            let fresh = self.fresh_factor_entries();
+            if self.factor_entries as f64 > self.options.max_fill_ratio * fresh as f64 {
+                self.needs_full = true;
+            }
+        }
+        let full = self.needs_full;
+        let mut affected = Vec::new();
+        if full {
+            for &v in &self.active {
+                self.mark[v as usize] = epoch;
+            }
+            affected = self.active.clone();
+        } else {
+            for &er in &lin_edges {
+                for &(g, _) in self.graph.families[er.fam as usize].edge_vertices(er.e as usize) {
+                    let mut v = g;
+                    if !self.is_free(v as usize) {
+                        continue;
+                    }
+                    while v != NONE && self.mark[v as usize] != epoch {
+                        self.mark[v as usize] = epoch;
+                        affected.push(v);
+                        v = self.parent[v as usize];
+                    }
+                }
+            }
+        }
+        stats.full = full;
+        stats.affected = affected.len();
+        if !affected.is_empty() {
+            match self.refactor(&affected, epoch) {
+                Ok(order) => {
+                    self.needs_full = false;
+                    stats.recomputed = self.back_substitute(&affected, &order, epoch);
+                }
+                Err(e) => {
+                    self.needs_full = true;
+                    return Err(OptimizeError::Singular { source: e });
+                }
+            }
+        }
+        stats.factor_entries = self.factor_entries;
+        stats.seconds = t.elapsed().as_secs_f64();
+        Ok(stats)
+    }
+
+    /// The vertices of edge `er` with their column offsets in the edge's Jacobian.
+    fn edge_layout(&self, er: EdgeRef, buf: &mut Vec<(u32, usize)>) {
+        buf.clear();
+        let mut off = 0;
+        for &(g, _) in self.graph.families[er.fam as usize].edge_vertices(er.e as usize) {
+            buf.push((g, off));
+            off += self.dim[g as usize];
+        }
+    }
+
+    /// Eliminates the affected columns again (the marks of `epoch` flag them), in a fresh
+    /// order with the vertices of new edges (`mark2 == epoch`) at the end; commits the new columns only when every
+    /// pivot is positive. Returns the affected vertices (indices into `affected`) in their
+    /// new elimination order.
+    fn refactor(&mut self, affected: &[u32], epoch: u32) -> Result<Vec<u32>, SolverError> {
+        let n = affected.len();
+        for (i, &a) in affected.iter().enumerate() {
+            self.local[a as usize] = i as u32;
+        }
+        let in_a = |mark: &[u32], v: u32| mark[v as usize] == epoch;
+        // Unaffected columns with blocks in affected rows, and the orphaned subtree roots.
+        let cepoch = epoch | 1 << 31;
+        let mut contributors = Vec::new();
+        let mut orphans = Vec::new();
+        for &a in affected {
+            for &(k, _) in &self.row_list[a as usize] {
+                if !in_a(&self.mark, k) && self.mark2[k as usize] != cepoch {
+                    self.mark2[k as usize] = cepoch;
+                    contributors.push(k);
+                }
+            }
+            for &c in &self.children[a as usize] {
+                if !in_a(&self.mark, c) {
+                    orphans.push(c);
+                }
+            }
+        }
+        // The block graph of the affected part of the system.
+        let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut layout = Vec::new();
+        for (i, &a) in affected.iter().enumerate() {
+            for &er in &self.vertex_edges[a as usize] {
+                self.edge_layout(er, &mut layout);
+                for &(u, _) in &layout {
+                    if u != a && in_a(&self.mark, u) {
+                        adj[i].push(self.local[u as usize]);
+                    }
+                }
+            }
+        }
+        let mut clique = Vec::new();
+        for &k in &contributors {
+            clique.clear();
+            clique.extend(
+                self.cols[k as usize]
+                    .rows
+                    .iter()
+                    .filter(|&&r| in_a(&self.mark, r))
+                    .map(|&r| self.local[r as usize]),
+            );
+            for (x, &p) in clique.iter().enumerate() {
+                for &q in &clique[x + 1..] {
+                    adj[p as usize].push(q);
+                    adj[q as usize].push(p);
+                }
+            }
+        }
+        for l in &mut adj {
+            l.sort_unstable();
+            l.dedup();
+        }
+        // Order: AMD, then the vertices of new edges moved last (stable).
+        let amd: Vec<u32> = if n > 2 {
+            let mut col_ptr = Vec::with_capacity(n + 1);
+            let mut row_idx = Vec::new();
+            col_ptr.push(0);
+            for (j, l) in adj.iter().enumerate() {
+                row_idx.extend(l.iter().map(|&i| i as usize).filter(|&i| i < j));
+                row_idx.push(j);
+                col_ptr.push(row_idx.len());
+            }
+            amd_upper(n, &col_ptr, &row_idx)?
+                .into_iter()
+                .map(|i| i as u32)
+                .collect()
+        } else {
+            (0..n as u32).collect()
+        };
+        // The vertices of new edges carry `mark2 == epoch` (contributors, never among them,
+        // carry `cepoch`).
+        let is_last = |mark2: &[u32], v: u32| mark2[v as usize] == epoch;
+        let mut order: Vec<u32> = amd
+            .iter()
+            .copied()
+            .filter(|&i| !is_last(&self.mark2, affected[i as usize]))
+            .collect();
+        order.extend(
+            amd.iter()
+                .copied()
+                .filter(|&i| is_last(&self.mark2, affected[i as usize])),
+        );
+        let mut rank = vec![0u32; n];
+        for (r, &i) in order.iter().enumerate() {
+            rank[i as usize] = r as u32;
+        }
+        // Symbolic factorization of the affected part, in ranks.
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (i, l) in adj.iter().enumerate() {
+            let ri = rank[i];
+            lists[ri as usize].extend(l.iter().map(|&j| rank[j as usize]).filter(|&rj| rj > ri));
+        }
+        for &k in &contributors {
+            let mut rr: Vec<u32> = self.cols[k as usize]
+                .rows
+                .iter()
+                .filter(|&&r| in_a(&self.mark, r))
+                .map(|&r| rank[self.local[r as usize] as usize])
+                .collect();
+            rr.sort_unstable();
+            if let Some((&first, rest)) = rr.split_first() {
+                lists[first as usize].extend_from_slice(rest);
+            }
+        }
+        let mut structs: Vec<Vec<u32>> = Vec::with_capacity(n);
+        for r in 0..n {
+            let mut s = std::mem::take(&mut lists[r]);
+            s.sort_unstable();
+            s.dedup();
+            if let Some((&p, rest)) = s.split_first() {
+                lists[p as usize].extend_from_slice(rest);
+            }
+            structs.push(s);
+        }
+        // The old affected columns leave the row lists; the unaffected ones stay.
+        for &a in affected {
+            let mark = &self.mark;
+            self.row_list[a as usize].retain(|&(k, _)| mark[k as usize] != epoch);
+        }
+        // Numeric factorization, left-looking, in rank order.
+        let mut new_cols: Vec<Column> = Vec::with_capacity(n);
+        let mut rowmap = std::mem::take(&mut self.rowmap);
+        rowmap.resize(self.dim.len(), NONE);
+        let mut layout = Vec::new();
+        {
+            for r in 0..n {
+                let a = affected[order[r] as usize] as usize;
+                let da = self.dim[a];
+                let rows: Vec<u32> = structs[r]
+                    .iter()
+                    .map(|&rr| affected[order[rr as usize] as usize])
+                    .collect();
+                let mut offs = Vec::with_capacity(rows.len());
+                let mut m = da;
+                for &v in &rows {
+                    offs.push(m as u32);
+                    rowmap[v as usize] = m as u32;
+                    m += self.dim[v as usize];
+                }
+                rowmap[a] = 0;
+                let mut panel = vec![0.0; m * da];
+                let mut rhs = vec![0.0; da];
+                // H: the cached local systems of the edges at `a`.
+                for &er in &self.vertex_edges[a] {
+                    self.edge_layout(er, &mut layout);
+                    let width = self.graph.families[er.fam as usize].jacobian_width();
+                    let stride = width * width + width;
+                    let local = &self.cache[er.fam as usize]
+                        [er.e as usize * stride..(er.e as usize + 1) * stride];
+                    let oa = layout
+                        .iter()
+                        .find(|&&(g, _)| g as usize == a)
+                        .map(|&(_, o)| o)
+                        .expect("vertex of its own edge");
+                    for c in 0..da {
+                        rhs[c] -= local[width * width + oa + c];
+                    }
+                    for &(u, ou) in &layout {
+                        let target = rowmap[u as usize];
+                        if target == NONE || !self.is_free(u as usize) {
+                            continue;
+                        }
+                        let target = target as usize;
+                        let du = self.dim[u as usize];
+                        for c in 0..da {
+                            let src = &local[(oa + c) * width + ou..][..du];
+                            let dst = &mut panel[c * m + target..][..du];
+                            for (x, &h) in dst.iter_mut().zip(src) {
+                                *x += h;
+                            }
+                        }
+                    }
+                }
+                let max_diag = (0..da).fold(0.0f64, |mx, c| mx.max(panel[c * m + c].abs()));
+                // Contributions of the columns with a block in row `a`.
+                for &(k, bi) in &self.row_list[a] {
+                    let col = if self.mark[k as usize] == epoch {
+                        &new_cols[rank[self.local[k as usize] as usize] as usize]
+                    } else {
+                        &self.cols[k as usize]
+                    };
+                    let dk = self.dim[k as usize];
+                    let mk = col.m;
+                    let oak = col.offs[bi as usize] as usize;
+                    for c in 0..da {
+                        let mut acc = 0.0;
+                        for t in 0..dk {
+                            acc += col.panel[t * mk + oak + c] * col.y[t];
+                        }
+                        rhs[c] -= acc;
+                    }
+                    for (bj, &rv) in col.rows.iter().enumerate() {
+                        let target = rowmap[rv as usize];
+                        if target == NONE {
+                            continue;
+                        }
+                        let target = target as usize;
+                        let ork = col.offs[bj] as usize;
+                        let dr = self.dim[rv as usize];
+                        for c in 0..da {
+                            let dst = &mut panel[c * m + target..][..dr];
+                            for t in 0..dk {
+                                let lac = col.panel[t * mk + oak + c];
+                                if lac == 0.0 {
+                                    continue;
+                                }
+                                let src = &col.panel[t * mk + ork..][..dr];
+                                for (x, &l) in dst.iter_mut().zip(src) {
+                                    *x -= l * lac;
+                                }
+                            }
+                        }
+                    }
+                }
+                for &v in &rows {
+                    rowmap[v as usize] = NONE;
+                }
+                rowmap[a] = NONE;
+                let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
+                dense_llt(&mut panel, m, da, epsilon)
+                    .map_err(|_| SolverError::NotPositiveDefinite { column: Some(a) })?;
+                debug_assert!(panel.iter().all(|x| x.is_finite()));
+                solve_lower_transpose_right(&mut panel, m, da);
+                for c in 0..da {
+                    let mut v = rhs[c];
+                    for t in 0..c {
+                        v -= panel[t * m + c] * rhs[t];
+                    }
+                    rhs[c] = v / panel[c * m + c];
+                }
+                for (bj, &v) in rows.iter().enumerate() {
+                    self.row_list[v as usize].push((a as u32, bj as u32));
+                }
+                new_cols.push(Column {
+                    rows,
+                    offs,
+                    m,
+                    panel,
+                    y: rhs,
+                });
+            }
+        }
+        self.rowmap = rowmap;
+        // Commit.
+        let base = self.next_pos;
+        self.next_pos += n as u64;
+        for &a in affected {
+            self.children[a as usize].clear();
+        }
+        for (r, col) in new_cols.into_iter().enumerate() {
+            let a = affected[order[r] as usize] as usize;
+            self.pos[a] = base + r as u64;
+            self.parent[a] = col.rows.first().copied().unwrap_or(NONE);
+            self.factor_entries -= self.cols[a].panel.len();
+            self.factor_entries += col.panel.len();
+            self.cols[a] = col;
+        }
+        for r in 0..n {
+            let a = affected[order[r] as usize];
+            let p = self.parent[a as usize];
+            if p != NONE {
+                self.children[p as usize].push(a);
+            }
+        }
+        for &o in &orphans {
+            let p = self.cols[o as usize]
+                .rows
+                .iter()
+                .copied()
+                .min_by_key(|&r| self.pos[r as usize])
+                .unwrap_or(NONE);
+            self.parent[o as usize] = p;
+            if p != NONE {
+                self.children[p as usize].push(o);
+            }
+        }
+        Ok(order.iter().map(|&i| affected[i as usize]).collect())
+    }
+
+    /// Recomputes `Δ` of the affected vertices (in `order`, their elimination order) and down
+    /// the tree while a vertex above changed by more than the wildfire threshold; writes their
+    /// estimates. Returns how many were recomputed.
+    fn back_substitute(&mut self, _affected: &[u32], order: &[u32], epoch: u32) -> usize {
+        let wf = self.options.wildfire_threshold;
+        // `mark2 == changed` flags vertices whose Δ changed by more than `wf`.
+        let changed = epoch | 1 << 30;
+        let mut count = 0;
+        let mut stack = Vec::new();
+        for &a in order.iter().rev() {
+            if self.solve_delta(a as usize, wf) {
+                self.mark2[a as usize] = changed;
+            }
+            count += 1;
+            for &c in &self.children[a as usize] {
+                if self.mark[c as usize] != epoch {
+                    stack.push(c);
+                }
+            }
+        }
+        while let Some(c) = stack.pop() {
+            let c = c as usize;
+            let any = self.cols[c]
+                .rows
+                .iter()
+                .any(|&r| self.mark2[r as usize] == changed);
+            if !any {
+                continue;
+            }
+            if self.solve_delta(c, wf) {
+                self.mark2[c] = changed;
+            }
+            count += 1;
+            stack.extend_from_slice(&self.children[c]);
+        }
+        count
+    }
+
+    /// `Δ_v = L_vv⁻ᵀ (y_v − Σ L_rvᵀ Δ_r)`; writes the estimate; whether an entry changed by more
+    /// than `wf`.
+    fn solve_delta(&mut self, v: usize, wf: f64) -> bool {
+        let d = self.dim[v];
+        let col = &self.cols[v];
+        let m = col.m;
+        let mut x = [0.0f64; 16];
+        let mut heap;
+        let x: &mut [f64] = if d <= 16 {
+            &mut x[..d]
+        } else {
+            heap = vec![0.0; d];
+            &mut heap
+        };
+        x.copy_from_slice(&col.y);
+        for (bj, &r) in col.rows.iter().enumerate() {
+            let (o, dr) = (col.offs[bj] as usize, self.dim[r as usize]);
+            let dr_delta = &self.delta[self.doff[r as usize]..][..dr];
+            for (c, xc) in x.iter_mut().enumerate() {
+                let l = &col.panel[c * m + o..][..dr];
+                let mut acc = 0.0;
+                for (&a, &b) in l.iter().zip(dr_delta) {
+                    acc += a * b;
+                }
+                *xc -= acc;
+            }
+        }
+        for c in (0..d).rev() {
+            let mut s = x[c];
+            for i in c + 1..d {
+                s -= col.panel[c * m + i] * x[i];
+            }
+            x[c] = s / col.panel[c * m + c];
+        }
+        let old = &mut self.delta[self.doff[v]..self.doff[v] + d];
+        let mut big = 0.0f64;
+        for (o, &n) in old.iter_mut().zip(x.iter()) {
+            big = big.max((n - *o).abs());
+            *o = n;
+        }
+        self.write_estimate(v);
+        big > wf
+    }
+
+    /// Recomputes every `Δ` from the current factor (no wildfire cut-off) and writes every
+    /// estimate: the exact solution of the current linear system.
+    pub fn refresh_estimate(&mut self) {
+        let mut order = self.active.clone();
+        order.sort_unstable_by_key(|&v| std::cmp::Reverse(self.pos[v as usize]));
+        for v in order {
+            self.solve_delta(v as usize, f64::INFINITY);
+        }
+    }
+
+    /// Scalar entries of `L` for a fresh AMD ordering of the whole system (the fill check).
+    fn fresh_factor_entries(&mut self) -> usize {
+        let n = self.active.len();
+        for (i, &v) in self.active.iter().enumerate() {
+            self.local[v as usize] = i as u32;
+        }
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut layout = Vec::new();
+        for (i, &v) in self.active.iter().enumerate() {
+            for &er in &self.vertex_edges[v as usize] {
+                self.edge_layout(er, &mut layout);
+                for &(u, _) in &layout {
+                    if u != v && self.in_sys[u as usize] {
+                        let j = self.local[u as usize] as usize;
+                        if j < i {
+                            adj[i].push(j);
+                        }
+                    }
+                }
+            }
+        }
+        let dims: Vec<usize> = self.active.iter().map(|&v| self.dim[v as usize]).collect();
+        let Ok(pattern) = crate::structure::BlockPattern::from_block_adjacency(dims, adj) else {
+            return usize::MAX;
+        };
+        match crate::solver::ordering::best(&pattern) {
+            Ok(b) => b.cost.nnz as usize,
+            Err(_) => usize::MAX,
+        }
+    }
+}
+
+/// Errors of the incremental optimizer's set-up calls.
+#[derive(Debug, thiserror::Error, Clone, PartialEq, Eq)]
+pub enum IncrementalError {
+    /// The vertex is already in the linear system: its flags and linearization point belong
+    /// to the optimizer now.
+    #[error("vertex #{index} is already in the incremental system")]
+    InSystem {
+        /// Insertion index of the vertex.
+        index: usize,
+    },
+}
