@@ -261,6 +261,68 @@ fn check_gauss_newton_steps(graph: Graph, tolerance: f64) -> usize {
     checked
 }
 
+/// Replays `graph` without relinearization and without the wildfire cut-off: every
+/// linearization point stays the initial estimate, so each update's estimate must be one
+/// Gauss-Newton step from the initial estimate of the revealed part, although only the
+/// affected columns are refactored (orphaned subtrees enter through their update matrices).
+fn check_partial_refactorization(graph: Graph, tolerance: f64) -> usize {
+    let n = graph.num_vertices();
+    let initial = prefix(&graph, n);
+    let options = IncrementalOptions {
+        relinearize_skip: usize::MAX,
+        wildfire_threshold: 0.0,
+        ..IncrementalOptions::default()
+    };
+    let mut inc = Incremental::holding_back(graph, options);
+    let (mut partial, mut affected) = (0, 0);
+    for k in 0..n {
+        inc.reveal(inc.graph().any_vertex(k).unwrap());
+        let stats = inc.update().unwrap();
+        if stats.affected == 0 {
+            continue;
+        }
+        let mut reference = prefix(&initial, k + 1);
+        let mut gn = Optimizer::new(Options {
+            algorithm: AlgorithmKind::GaussNewton,
+            max_iterations: 1,
+            ..Options::default()
+        });
+        gn.optimize(&mut reference).unwrap();
+        let worst = (0..=k)
+            .map(|v| vertex_difference(inc.graph(), &reference, v))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst < tolerance,
+            "update {k}: incremental and batch differ by {worst:e}"
+        );
+        let in_system = (0..=k)
+            .filter(|&v| inc.in_system(inc.graph().any_vertex(v).unwrap()))
+            .count();
+        partial += (stats.affected < in_system) as usize;
+        affected += stats.affected;
+    }
+    assert!(
+        partial > n / 2,
+        "only {partial} of {n} updates were partial"
+    );
+    affected
+}
+
+#[test]
+fn without_relinearization_each_update_solves_the_whole_linear_system_2d() {
+    check_partial_refactorization(world2d(150, 17), 1e-8);
+}
+
+#[test]
+fn without_relinearization_each_update_solves_the_whole_linear_system_3d() {
+    check_partial_refactorization(world3d(6, 12, 23), 1e-8);
+}
+
+#[test]
+fn without_relinearization_each_update_solves_the_whole_linear_system_landmarks() {
+    check_partial_refactorization(landmark_world(60, 5), 1e-8);
+}
+
 /// A 2D pose graph with landmarks: a loop of poses, landmarks on a grid seen within a radius.
 fn landmark_world(poses: usize, seed: u64) -> Graph {
     let mut rng = Lcg(seed);

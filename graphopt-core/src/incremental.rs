@@ -23,9 +23,10 @@
 //!    after every unaffected one, in a fresh fill-reducing order of the affected part (AMD,
 //!    with the vertices of new edges last, as iSAM2's constrained COLAMD), so the newest
 //!    vertices sit at the root and the next update, which touches them again, stays small.
-//!    The unaffected columns enter that elimination through their stored blocks (left-looking,
-//!    `L_{·k} L_{ak}ᵀ` for every column `k` with a block in row `a`): the matrix form of
-//!    iSAM2's cached boundary factors;
+//!    The elimination is multifrontal: every column keeps its update matrix (what eliminating
+//!    its subtree adds to its rows), so an unaffected subtree whose root hangs below an
+//!    affected column enters through that one stored matrix: the matrix form of iSAM2's
+//!    cached boundary factors;
 //! 3. **partial back-substitution**: `Δ` is recomputed for the affected vertices, then down the
 //!    tree into a subtree only while some vertex above it changed by more than
 //!    `wildfire_threshold` (iSAM2's wildfire); the graph's estimates are `x_lin ⊞ Δ` of the
@@ -102,6 +103,8 @@ pub struct UpdateStats {
     pub full: bool,
     /// Scalar entries stored for `L` after the update.
     pub factor_entries: usize,
+    /// Entries of the frontal matrices of the refactored columns (`Σ m²`): the dense work.
+    pub front_entries: usize,
     /// Wall time of the update, in seconds.
     pub seconds: f64,
 }
@@ -126,6 +129,12 @@ struct Column {
     panel: Vec<f64>,
     /// The forward-substituted right-hand side, `d` entries.
     y: Vec<f64>,
+    /// The update matrix: what eliminating this column's subtree adds to the rows' part of
+    /// the system, its lower triangle packed by columns (`s(s+1)/2` entries, `s = m − d`),
+    /// rows as in `rows`.
+    update: Vec<f64>,
+    /// Its right-hand side, `m − d` entries.
+    u: Vec<f64>,
 }
 
 /// An incremental optimizer (iSAM2-class): see the [module documentation](self).
@@ -181,8 +190,6 @@ pub struct Incremental {
     parent: Vec<u32>,
     children: Vec<Vec<u32>>,
     cols: Vec<Column>,
-    /// Columns `k` with a block in row `v`, and that block's index in column `k`.
-    row_list: Vec<Vec<(u32, u32)>>,
     /// Edges in the problem that touch the (free) vertex.
     vertex_edges: Vec<Vec<EdgeRef>>,
     /// Edges waiting for this (held back) vertex.
@@ -191,6 +198,7 @@ pub struct Incremental {
     active: Vec<u32>,
     next_pos: u64,
     factor_entries: usize,
+    update_entries: usize,
 
     // Per edge family.
     known_edges: Vec<usize>,
@@ -248,12 +256,12 @@ impl Incremental {
             parent: Vec::new(),
             children: Vec::new(),
             cols: Vec::new(),
-            row_list: Vec::new(),
             vertex_edges: Vec::new(),
             pending_of: Vec::new(),
             active: Vec::new(),
             next_pos: 0,
             factor_entries: 0,
+            update_entries: 0,
             known_edges: Vec::new(),
             cache: Vec::new(),
             missing: Vec::new(),
@@ -285,6 +293,11 @@ impl Incremental {
     /// Scalar entries stored for `L`.
     pub fn factor_entries(&self) -> usize {
         self.factor_entries
+    }
+
+    /// Scalar entries stored for the update matrices (the cached contributions of subtrees).
+    pub fn update_entries(&self) -> usize {
+        self.update_entries
     }
 
     /// Adds a vertex with its initial estimate. It enters the linear system with its first
@@ -382,7 +395,6 @@ impl Incremental {
             self.parent.push(NONE);
             self.children.push(Vec::new());
             self.cols.push(Column::default());
-            self.row_list.push(Vec::new());
             self.vertex_edges.push(Vec::new());
             self.pending_of.push(Vec::new());
             self.mark.push(0);
@@ -584,6 +596,8 @@ impl Incremental {
         if !affected.is_empty() {
             match self.refactor(&affected, epoch) {
                 Ok(order) => {
+                    stats.front_entries =
+                        order.iter().map(|&v| self.cols[v as usize].m.pow(2)).sum();
                     self.needs_full = false;
                     stats.recomputed = self.back_substitute(&affected, &order, epoch);
                 }
@@ -609,33 +623,32 @@ impl Incremental {
     }
 
     /// Eliminates the affected columns again (the marks of `epoch` flag them), in a fresh
-    /// order with the vertices of new edges (`mark2 == epoch`) at the end; commits the new columns only when every
-    /// pivot is positive. Returns the affected vertices (indices into `affected`) in their
-    /// new elimination order.
+    /// order with the vertices of new edges (`mark2 == epoch`) at the end; commits the new
+    /// columns only when every pivot is positive. Returns the affected vertices in their new
+    /// elimination order.
+    ///
+    /// Multifrontal: column `a`'s frontal matrix holds `H`'s entries of `a` and the update
+    /// matrices of its children in the new tree: the affected children made just before, and
+    /// the orphaned subtree roots (unaffected columns whose parent is affected), whose stored
+    /// update matrix sums the whole unaffected subtree's contribution (iSAM2's cached factor).
     fn refactor(&mut self, affected: &[u32], epoch: u32) -> Result<Vec<u32>, SolverError> {
         let n = affected.len();
         for (i, &a) in affected.iter().enumerate() {
             self.local[a as usize] = i as u32;
         }
         let in_a = |mark: &[u32], v: u32| mark[v as usize] == epoch;
-        // Unaffected columns with blocks in affected rows, and the orphaned subtree roots.
-        let cepoch = epoch | 1 << 31;
-        let mut contributors = Vec::new();
+        // The orphaned subtree roots: their rows are all affected (ancestors of an affected
+        // parent).
         let mut orphans = Vec::new();
         for &a in affected {
-            for &(k, _) in &self.row_list[a as usize] {
-                if !in_a(&self.mark, k) && self.mark2[k as usize] != cepoch {
-                    self.mark2[k as usize] = cepoch;
-                    contributors.push(k);
-                }
-            }
             for &c in &self.children[a as usize] {
                 if !in_a(&self.mark, c) {
                     orphans.push(c);
                 }
             }
         }
-        // The block graph of the affected part of the system.
+        // The block graph of the affected part: edges among affected vertices, and a clique
+        // on the rows of each orphan (its update matrix couples them).
         let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut layout = Vec::new();
         for (i, &a) in affected.iter().enumerate() {
@@ -649,13 +662,12 @@ impl Incremental {
             }
         }
         let mut clique = Vec::new();
-        for &k in &contributors {
+        for &o in &orphans {
             clique.clear();
             clique.extend(
-                self.cols[k as usize]
+                self.cols[o as usize]
                     .rows
                     .iter()
-                    .filter(|&&r| in_a(&self.mark, r))
                     .map(|&r| self.local[r as usize]),
             );
             for (x, &p) in clique.iter().enumerate() {
@@ -686,8 +698,6 @@ impl Incremental {
         } else {
             (0..n as u32).collect()
         };
-        // The vertices of new edges carry `mark2 == epoch` (contributors, never among them,
-        // carry `cepoch`).
         let is_last = |mark2: &[u32], v: u32| mark2[v as usize] == epoch;
         let mut order: Vec<u32> = amd
             .iter()
@@ -703,22 +713,23 @@ impl Incremental {
         for (r, &i) in order.iter().enumerate() {
             rank[i as usize] = r as u32;
         }
-        // Symbolic factorization of the affected part, in ranks.
+        // Symbolic factorization of the affected part, in ranks; the orphans' new parents.
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
         for (i, l) in adj.iter().enumerate() {
             let ri = rank[i];
             lists[ri as usize].extend(l.iter().map(|&j| rank[j as usize]).filter(|&rj| rj > ri));
         }
-        for &k in &contributors {
-            let mut rr: Vec<u32> = self.cols[k as usize]
+        let mut orphans_of: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for &o in &orphans {
+            let mut rr: Vec<u32> = self.cols[o as usize]
                 .rows
                 .iter()
-                .filter(|&&r| in_a(&self.mark, r))
                 .map(|&r| rank[self.local[r as usize] as usize])
                 .collect();
             rr.sort_unstable();
             if let Some((&first, rest)) = rr.split_first() {
                 lists[first as usize].extend_from_slice(rest);
+                orphans_of[first as usize].push(o);
             }
         }
         let mut structs: Vec<Vec<u32>> = Vec::with_capacity(n);
@@ -731,133 +742,157 @@ impl Incremental {
             }
             structs.push(s);
         }
-        // The old affected columns leave the row lists; the unaffected ones stay.
-        for &a in affected {
-            let mark = &self.mark;
-            self.row_list[a as usize].retain(|&(k, _)| mark[k as usize] != epoch);
-        }
-        // Numeric factorization, left-looking, in rank order.
+        // Numeric factorization, in rank order.
         let mut new_cols: Vec<Column> = Vec::with_capacity(n);
+        let mut new_children: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut rowmap = std::mem::take(&mut self.rowmap);
         rowmap.resize(self.dim.len(), NONE);
-        let mut layout = Vec::new();
-        {
-            for r in 0..n {
-                let a = affected[order[r] as usize] as usize;
-                let da = self.dim[a];
-                let rows: Vec<u32> = structs[r]
-                    .iter()
-                    .map(|&rr| affected[order[rr as usize] as usize])
-                    .collect();
-                let mut offs = Vec::with_capacity(rows.len());
-                let mut m = da;
-                for &v in &rows {
-                    offs.push(m as u32);
-                    rowmap[v as usize] = m as u32;
-                    m += self.dim[v as usize];
-                }
-                rowmap[a] = 0;
-                let mut panel = vec![0.0; m * da];
-                let mut rhs = vec![0.0; da];
-                // H: the cached local systems of the edges at `a`.
-                for &er in &self.vertex_edges[a] {
-                    self.edge_layout(er, &mut layout);
-                    let width = self.graph.families[er.fam as usize].jacobian_width();
-                    let stride = width * width + width;
-                    let local = &self.cache[er.fam as usize]
-                        [er.e as usize * stride..(er.e as usize + 1) * stride];
-                    let oa = layout
-                        .iter()
-                        .find(|&&(g, _)| g as usize == a)
-                        .map(|&(_, o)| o)
-                        .expect("vertex of its own edge");
-                    for c in 0..da {
-                        rhs[c] -= local[width * width + oa + c];
-                    }
-                    for &(u, ou) in &layout {
-                        let target = rowmap[u as usize];
-                        if target == NONE || !self.is_free(u as usize) {
-                            continue;
-                        }
-                        let target = target as usize;
-                        let du = self.dim[u as usize];
-                        for c in 0..da {
-                            let src = &local[(oa + c) * width + ou..][..du];
-                            let dst = &mut panel[c * m + target..][..du];
-                            for (x, &h) in dst.iter_mut().zip(src) {
-                                *x += h;
-                            }
-                        }
-                    }
-                }
-                let max_diag = (0..da).fold(0.0f64, |mx, c| mx.max(panel[c * m + c].abs()));
-                // Contributions of the columns with a block in row `a`.
-                for &(k, bi) in &self.row_list[a] {
-                    let col = if self.mark[k as usize] == epoch {
-                        &new_cols[rank[self.local[k as usize] as usize] as usize]
-                    } else {
-                        &self.cols[k as usize]
-                    };
-                    let dk = self.dim[k as usize];
-                    let mk = col.m;
-                    let oak = col.offs[bi as usize] as usize;
-                    for c in 0..da {
-                        let mut acc = 0.0;
-                        for t in 0..dk {
-                            acc += col.panel[t * mk + oak + c] * col.y[t];
-                        }
-                        rhs[c] -= acc;
-                    }
-                    for (bj, &rv) in col.rows.iter().enumerate() {
-                        let target = rowmap[rv as usize];
-                        if target == NONE {
-                            continue;
-                        }
-                        let target = target as usize;
-                        let ork = col.offs[bj] as usize;
-                        let dr = self.dim[rv as usize];
-                        for c in 0..da {
-                            let dst = &mut panel[c * m + target..][..dr];
-                            for t in 0..dk {
-                                let lac = col.panel[t * mk + oak + c];
-                                if lac == 0.0 {
-                                    continue;
-                                }
-                                let src = &col.panel[t * mk + ork..][..dr];
-                                for (x, &l) in dst.iter_mut().zip(src) {
-                                    *x -= l * lac;
-                                }
-                            }
-                        }
-                    }
-                }
-                for &v in &rows {
-                    rowmap[v as usize] = NONE;
-                }
-                rowmap[a] = NONE;
-                let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
-                dense_llt(&mut panel, m, da, epsilon)
-                    .map_err(|_| SolverError::NotPositiveDefinite { column: Some(a) })?;
-                debug_assert!(panel.iter().all(|x| x.is_finite()));
-                solve_lower_transpose_right(&mut panel, m, da);
-                for c in 0..da {
-                    let mut v = rhs[c];
-                    for t in 0..c {
-                        v -= panel[t * m + c] * rhs[t];
-                    }
-                    rhs[c] = v / panel[c * m + c];
-                }
-                for (bj, &v) in rows.iter().enumerate() {
-                    self.row_list[v as usize].push((a as u32, bj as u32));
-                }
-                new_cols.push(Column {
-                    rows,
-                    offs,
-                    m,
-                    panel,
-                    y: rhs,
-                });
+        let mut smap: Vec<usize> = Vec::new();
+        for r in 0..n {
+            let a = affected[order[r] as usize] as usize;
+            let da = self.dim[a];
+            let rows: Vec<u32> = structs[r]
+                .iter()
+                .map(|&rr| affected[order[rr as usize] as usize])
+                .collect();
+            let mut offs = Vec::with_capacity(rows.len());
+            let mut m = da;
+            for &v in &rows {
+                offs.push(m as u32);
+                rowmap[v as usize] = m as u32;
+                m += self.dim[v as usize];
             }
+            rowmap[a] = 0;
+            // The frontal matrix (m × m, column-major) and its right-hand side.
+            let mut front = vec![0.0; m * m];
+            let mut rhs = vec![0.0; m];
+            // H: the cached local systems of the edges at `a`, into its first columns.
+            for &er in &self.vertex_edges[a] {
+                self.edge_layout(er, &mut layout);
+                let width = self.graph.families[er.fam as usize].jacobian_width();
+                let stride = width * width + width;
+                let local = &self.cache[er.fam as usize]
+                    [er.e as usize * stride..(er.e as usize + 1) * stride];
+                let oa = layout
+                    .iter()
+                    .find(|&&(g, _)| g as usize == a)
+                    .map(|&(_, o)| o)
+                    .expect("vertex of its own edge");
+                for c in 0..da {
+                    rhs[c] -= local[width * width + oa + c];
+                }
+                for &(u, ou) in &layout {
+                    let target = rowmap[u as usize];
+                    if target == NONE || !self.is_free(u as usize) {
+                        continue;
+                    }
+                    let target = target as usize;
+                    let du = self.dim[u as usize];
+                    for c in 0..da {
+                        let src = &local[(oa + c) * width + ou..][..du];
+                        let dst = &mut front[c * m + target..][..du];
+                        for (x, &h) in dst.iter_mut().zip(src) {
+                            *x += h;
+                        }
+                    }
+                }
+            }
+            let max_diag = (0..da).fold(0.0f64, |mx, c| mx.max(front[c * m + c].abs()));
+            // Extend-add the children's update matrices.
+            for (from_new, c) in new_children[r]
+                .iter()
+                .map(|&c| (true, c))
+                .chain(orphans_of[r].iter().map(|&o| (false, o)))
+            {
+                let col = if from_new {
+                    &new_cols[rank[self.local[c as usize] as usize] as usize]
+                } else {
+                    &self.cols[c as usize]
+                };
+                // The child's scalar rows in the front. U's lower triangle is stored packed,
+                // in the child's row order; an entry that lands above the front's diagonal
+                // (an orphan's rows keep their old order) is added transposed.
+                smap.clear();
+                for &rb in &col.rows {
+                    let t = rowmap[rb as usize] as usize;
+                    smap.extend(t..t + self.dim[rb as usize]);
+                }
+                for (&t, &v) in smap.iter().zip(&col.u) {
+                    rhs[t] += v;
+                }
+                let sc = smap.len();
+                let monotone = smap.windows(2).all(|w| w[0] < w[1]);
+                let mut p = 0;
+                for jj in 0..sc {
+                    let tc = smap[jj];
+                    let seg = &col.update[p..p + sc - jj];
+                    p += sc - jj;
+                    let rows_j = &smap[jj..];
+                    if monotone {
+                        let fcol = &mut front[tc * m..(tc + 1) * m];
+                        for (&tr, &v) in rows_j.iter().zip(seg) {
+                            fcol[tr] += v;
+                        }
+                    } else {
+                        for (&tr, &v) in rows_j.iter().zip(seg) {
+                            if tr >= tc {
+                                front[tc * m + tr] += v;
+                            } else {
+                                front[tr * m + tc] += v;
+                            }
+                        }
+                    }
+                }
+            }
+            for &v in &rows {
+                rowmap[v as usize] = NONE;
+            }
+            rowmap[a] = NONE;
+            let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
+            if dense_llt(&mut front, m, da, epsilon).is_err() {
+                self.rowmap = rowmap;
+                return Err(SolverError::NotPositiveDefinite { column: Some(a) });
+            }
+            solve_lower_transpose_right(&mut front, m, da);
+            for c in 0..da {
+                let mut v = rhs[c];
+                for t in 0..c {
+                    v -= front[t * m + c] * rhs[t];
+                }
+                rhs[c] = v / front[c * m + c];
+            }
+            // The update matrix U = F_rr − L_r L_rᵀ (its lower triangle) and its right-hand
+            // side u = f_r − L_r y.
+            let s = m - da;
+            let mut update = Vec::with_capacity(s * (s + 1) / 2);
+            let mut u = vec![0.0; s];
+            for i in 0..s {
+                let mut acc = rhs[da + i];
+                for t in 0..da {
+                    acc -= front[t * m + da + i] * rhs[t];
+                }
+                u[i] = acc;
+            }
+            match da {
+                2 => update_lower::<2>(&front, m, s, &mut update),
+                3 => update_lower::<3>(&front, m, s, &mut update),
+                6 => update_lower::<6>(&front, m, s, &mut update),
+                _ => update_lower_dyn(&front, m, da, s, &mut update),
+            }
+            front.truncate(m * da);
+            rhs.truncate(da);
+            if let Some(&p) = structs[r].first() {
+                new_children[p as usize].push(a as u32);
+            }
+            new_cols.push(Column {
+                rows,
+                offs,
+                m,
+                panel: front,
+                y: rhs,
+                update,
+                u,
+            });
         }
         self.rowmap = rowmap;
         // Commit.
@@ -872,6 +907,8 @@ impl Incremental {
             self.parent[a] = col.rows.first().copied().unwrap_or(NONE);
             self.factor_entries -= self.cols[a].panel.len();
             self.factor_entries += col.panel.len();
+            self.update_entries -= self.cols[a].update.len();
+            self.update_entries += col.update.len();
             self.cols[a] = col;
         }
         for r in 0..n {
@@ -881,15 +918,10 @@ impl Incremental {
                 self.children[p as usize].push(a);
             }
         }
-        for &o in &orphans {
-            let p = self.cols[o as usize]
-                .rows
-                .iter()
-                .copied()
-                .min_by_key(|&r| self.pos[r as usize])
-                .unwrap_or(NONE);
-            self.parent[o as usize] = p;
-            if p != NONE {
+        for (r, os) in orphans_of.iter().enumerate() {
+            let p = affected[order[r] as usize];
+            for &o in os {
+                self.parent[o as usize] = p;
                 self.children[p as usize].push(o);
             }
         }
@@ -1030,4 +1062,43 @@ pub enum IncrementalError {
         /// Insertion index of the vertex.
         index: usize,
     },
+}
+
+/// The lower triangle of `U = F_rr − L_r L_rᵀ`, packed by columns, appended to `update`, for
+/// a front of `m` rows whose first `D` columns are factored (`s = m − D`): fixed `D`, so the
+/// `D` products of each entry unroll and the loop over rows vectorizes.
+fn update_lower<const D: usize>(front: &[f64], m: usize, s: usize, update: &mut Vec<f64>) {
+    for j in 0..s {
+        let mut lj = [0.0; D];
+        for (t, l) in lj.iter_mut().enumerate() {
+            *l = front[t * m + D + j];
+        }
+        let cols: [&[f64]; D] = std::array::from_fn(|t| &front[t * m + D + j..t * m + m]);
+        let start = update.len();
+        update.extend_from_slice(&front[(D + j) * m + D + j..(D + j) * m + m]);
+        let out = &mut update[start..];
+        for (i, x) in out.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for t in 0..D {
+                acc += cols[t][i] * lj[t];
+            }
+            *x -= acc;
+        }
+    }
+}
+
+/// [`update_lower`] for any number `d` of factored columns.
+fn update_lower_dyn(front: &[f64], m: usize, d: usize, s: usize, update: &mut Vec<f64>) {
+    for j in 0..s {
+        let start = update.len();
+        update.extend_from_slice(&front[(d + j) * m + d + j..(d + j) * m + m]);
+        let out = &mut update[start..];
+        for t in 0..d {
+            let l = &front[t * m + d + j..t * m + m];
+            let ljt = l[0];
+            for (x, &li) in out.iter_mut().zip(l) {
+                *x -= li * ljt;
+            }
+        }
+    }
 }

@@ -27,6 +27,7 @@
 //! ```
 
 pub mod format;
+pub mod replay;
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -43,6 +44,7 @@ use nalgebra::DMatrix;
 use thiserror::Error;
 
 pub use format::Format;
+pub use graphopt_core::incremental::{IncrementalOptions, UpdateStats};
 /// What the settings and the outcome are made of, so that a front end (the CLI, the Python
 /// package) needs nothing below this crate.
 pub use graphopt_core::{
@@ -51,6 +53,7 @@ pub use graphopt_core::{
 };
 pub use graphopt_types::init::{Guess, Start, StartReport};
 pub use graphopt_types::io::write_atomic;
+pub use replay::ReplayReport;
 
 /// What went wrong, by the stage that failed (the command line maps these to exit codes).
 #[derive(Debug, Error)]

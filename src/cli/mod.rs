@@ -9,6 +9,7 @@ mod simulate;
 // `graphopt plot` (SVG pictures) and reading large inputs with progress.
 mod plot;
 mod progress;
+mod replay;
 
 use clap::{Parser, Subcommand};
 
@@ -52,6 +53,12 @@ enum Command {
         after_help = "Examples:\n  graphopt plot world.g2o -o map.svg\n  graphopt plot world.g2o --after optimized.g2o -o map.svg\n  graphopt plot sphere2500.g2o --projection xz -o side.svg\n  graphopt plot --stats stats.json -o chi2.svg\n\nOdometry is every edge between poses with consecutive file ids; every other pose-pose edge is\ndrawn as a loop closure. 3D graphs are drawn top-down unless --projection says otherwise."
     )]
     Plot(plot::Args),
+    /// Replay a graph file pose by pose through the incremental optimizer (as an online SLAM
+    /// system would build it): per-update latency percentiles, total time, final chi2.
+    #[command(
+        after_help = "Example:\n  graphopt replay input_M3500_g2o.g2o --stats replay.json -o final.g2o\n\nVertices are added in increasing id; a pose starts at the current estimate of the one before\nit composed with the odometry edge between them; every edge enters with its last vertex; one\nupdate per vertex (as ../shared/bench/py/run_gtsam_isam2.py does with GTSAM's iSAM2)."
+    )]
+    Replay(replay::Args),
 }
 
 /// Runs the command line; returns the exit code.
@@ -62,6 +69,7 @@ pub fn run() -> i32 {
         Command::Simulate(c) => simulate::run(c),
         Command::Info(a) => info::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Replay(a) => replay::run(a),
     };
     match result {
         Ok(()) => 0,
