@@ -763,8 +763,12 @@ impl Incremental {
                 m += self.dim[v as usize];
             }
             rowmap[a] = 0;
-            // The frontal matrix (m × m, column-major) and its right-hand side.
-            let mut front = vec![0.0; m * m];
+            // The frontal matrix: its first `da` columns (`m × da`, column-major, becoming the
+            // panel of `L`), its trailing `s × s` part as a packed lower triangle (becoming
+            // the update matrix in place), and its right-hand side.
+            let s = m - da;
+            let mut front = vec![0.0; m * da];
+            let mut update = vec![0.0; s * (s + 1) / 2];
             let mut rhs = vec![0.0; m];
             // H: the cached local systems of the edges at `a`, into its first columns.
             for &er in &self.vertex_edges[a] {
@@ -828,17 +832,25 @@ impl Incremental {
                     let seg = &col.update[p..p + sc - jj];
                     p += sc - jj;
                     let rows_j = &smap[jj..];
-                    if monotone {
-                        let fcol = &mut front[tc * m..(tc + 1) * m];
+                    if monotone && tc >= da {
+                        // Packed column `tc − da` of the trailing part, from its diagonal.
+                        let base = packed_start(s, tc - da) - (tc - da);
+                        let dst = &mut update[base..];
                         for (&tr, &v) in rows_j.iter().zip(seg) {
-                            fcol[tr] += v;
+                            dst[tr - da] += v;
+                        }
+                    } else if monotone {
+                        let dst = &mut front[tc * m..(tc + 1) * m];
+                        for (&tr, &v) in rows_j.iter().zip(seg) {
+                            dst[tr] += v;
                         }
                     } else {
                         for (&tr, &v) in rows_j.iter().zip(seg) {
-                            if tr >= tc {
-                                front[tc * m + tr] += v;
+                            let (r, c) = if tr >= tc { (tr, tc) } else { (tc, tr) };
+                            if c < da {
+                                front[c * m + r] += v;
                             } else {
-                                front[tr * m + tc] += v;
+                                update[packed_start(s, c - da) + r - c] += v;
                             }
                         }
                     }
@@ -863,8 +875,6 @@ impl Incremental {
             }
             // The update matrix U = F_rr − L_r L_rᵀ (its lower triangle) and its right-hand
             // side u = f_r − L_r y.
-            let s = m - da;
-            let mut update = Vec::with_capacity(s * (s + 1) / 2);
             let mut u = vec![0.0; s];
             for i in 0..s {
                 let mut acc = rhs[da + i];
@@ -879,7 +889,6 @@ impl Incremental {
                 6 => update_lower::<6>(&front, m, s, &mut update),
                 _ => update_lower_dyn(&front, m, da, s, &mut update),
             }
-            front.truncate(m * da);
             rhs.truncate(da);
             if let Some(&p) = structs[r].first() {
                 new_children[p as usize].push(a as u32);
@@ -1064,19 +1073,25 @@ pub enum IncrementalError {
     },
 }
 
-/// The lower triangle of `U = F_rr − L_r L_rᵀ`, packed by columns, appended to `update`, for
-/// a front of `m` rows whose first `D` columns are factored (`s = m − D`): fixed `D`, so the
-/// `D` products of each entry unroll and the loop over rows vectorizes.
-fn update_lower<const D: usize>(front: &[f64], m: usize, s: usize, update: &mut Vec<f64>) {
+/// Start of packed column `j` of the lower triangle of an `s × s` matrix.
+#[inline]
+fn packed_start(s: usize, j: usize) -> usize {
+    j * (2 * s - j + 1) / 2
+}
+
+/// `U ← U − L_r L_rᵀ` on the packed lower triangle `update` (`s = m − D`), `L_r` the rows
+/// below the diagonal block of the `m × D` panel: fixed `D`, so the `D` products of each entry
+/// unroll and the loop over rows vectorizes.
+fn update_lower<const D: usize>(panel: &[f64], m: usize, s: usize, update: &mut [f64]) {
+    let mut start = 0;
     for j in 0..s {
         let mut lj = [0.0; D];
         for (t, l) in lj.iter_mut().enumerate() {
-            *l = front[t * m + D + j];
+            *l = panel[t * m + D + j];
         }
-        let cols: [&[f64]; D] = std::array::from_fn(|t| &front[t * m + D + j..t * m + m]);
-        let start = update.len();
-        update.extend_from_slice(&front[(D + j) * m + D + j..(D + j) * m + m]);
-        let out = &mut update[start..];
+        let cols: [&[f64]; D] = std::array::from_fn(|t| &panel[t * m + D + j..t * m + m]);
+        let out = &mut update[start..start + s - j];
+        start += s - j;
         for (i, x) in out.iter_mut().enumerate() {
             let mut acc = 0.0;
             for t in 0..D {
@@ -1088,13 +1103,13 @@ fn update_lower<const D: usize>(front: &[f64], m: usize, s: usize, update: &mut 
 }
 
 /// [`update_lower`] for any number `d` of factored columns.
-fn update_lower_dyn(front: &[f64], m: usize, d: usize, s: usize, update: &mut Vec<f64>) {
+fn update_lower_dyn(panel: &[f64], m: usize, d: usize, s: usize, update: &mut [f64]) {
+    let mut start = 0;
     for j in 0..s {
-        let start = update.len();
-        update.extend_from_slice(&front[(d + j) * m + d + j..(d + j) * m + m]);
-        let out = &mut update[start..];
+        let out = &mut update[start..start + s - j];
+        start += s - j;
         for t in 0..d {
-            let l = &front[t * m + d + j..t * m + m];
+            let l = &panel[t * m + d + j..t * m + m];
             let ljt = l[0];
             for (x, &li) in out.iter_mut().zip(l) {
                 *x -= li * ljt;
