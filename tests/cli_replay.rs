@@ -1,0 +1,114 @@
+//! `graphopt replay` on a small simulated world: the figures in the stats JSON, the final
+//! estimate written, and errors on inputs it cannot replay.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn graphopt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_graphopt"))
+        .args(args)
+        .output()
+        .expect("run graphopt")
+}
+
+fn temp_dir(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("graphopt-replay-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn replays_a_simulated_world_and_reports_its_figures() {
+    let dir = temp_dir("world");
+    let (world, stats, out) = (dir.join("w.g2o"), dir.join("s.json"), dir.join("o.g2o"));
+    let sim = graphopt(&[
+        "simulate",
+        "2d",
+        "--poses",
+        "300",
+        "-o",
+        world.to_str().unwrap(),
+    ]);
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let r = graphopt(&[
+        "replay",
+        world.to_str().unwrap(),
+        "--stats",
+        stats.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        stdout.contains("300 updates") && stdout.contains("p99"),
+        "{stdout}"
+    );
+    assert!(String::from_utf8_lossy(&r.stderr).contains("replay: 300/300"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["updates"], 300);
+    let (median, p90, p99, max) = (
+        json["latency_median"].as_f64().unwrap(),
+        json["latency_p90"].as_f64().unwrap(),
+        json["latency_p99"].as_f64().unwrap(),
+        json["latency_max"].as_f64().unwrap(),
+    );
+    assert!(
+        0.0 < median && median <= p90 && p90 <= p99 && p99 <= max,
+        "{json}"
+    );
+    assert!(json["seconds_total"].as_f64().unwrap() >= max);
+    // The final chi2 is the written estimate's, and batch optimization from it gains little.
+    let replay_chi2 = json["final_chi2"].as_f64().unwrap();
+    let opt_stats = dir.join("opt.json");
+    let o = graphopt(&[
+        "optimize",
+        out.to_str().unwrap(),
+        "--guess",
+        "none",
+        "--stats",
+        opt_stats.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let opt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&opt_stats).unwrap()).unwrap();
+    let (initial, optimum) = (
+        opt["initial_chi2"].as_f64().unwrap(),
+        opt["final_chi2"].as_f64().unwrap(),
+    );
+    assert!(
+        (initial - replay_chi2).abs() < 1e-6 * replay_chi2,
+        "{initial} {replay_chi2}"
+    );
+    assert!(
+        (replay_chi2 - optimum) / optimum < 1e-3,
+        "{replay_chi2} {optimum}"
+    );
+}
+
+#[test]
+fn a_bal_problem_cannot_be_replayed() {
+    let dir = temp_dir("bal");
+    let bal = dir.join("p.txt");
+    // One camera, one point, one observation.
+    std::fs::write(
+        &bal,
+        "1 1 1\n0 0 1.0 2.0\n0\n0\n0\n0\n0\n0\n500\n0\n0\n0\n0\n1\n",
+    )
+    .unwrap();
+    let r = graphopt(&["replay", bal.to_str().unwrap()]);
+    assert_eq!(
+        r.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(String::from_utf8_lossy(&r.stderr).contains("replay is for graphs"));
+}
