@@ -46,7 +46,6 @@ use std::time::Instant;
 use crate::edge::Edge;
 use crate::error::{GraphError, OptimizeError, SolverError};
 use crate::graph::{Graph, VertexStores};
-use crate::solver::block_cholesky::{dense_llt, solve_lower_transpose_right};
 use crate::solver::ordering::amd_upper;
 use crate::solver::PIVOT_TOLERANCE;
 use crate::vertex::{AnyVertexId, Vertex, VertexId};
@@ -135,6 +134,9 @@ struct Column {
     update: Vec<f64>,
     /// Its right-hand side, `m − d` entries.
     u: Vec<f64>,
+    /// Whether this column tops its supernode (the only one of the run that caches its update
+    /// matrix; the others are refactored with it).
+    top: bool,
 }
 
 /// An incremental optimizer (iSAM2-class): see the [module documentation](self).
@@ -591,6 +593,21 @@ impl Incremental {
                 }
             }
         }
+        // A column below an affected one in the same supernode caches no update matrix: the
+        // whole run is eliminated again (as iSAM2 re-eliminates whole cliques).
+        if !full {
+            let mut i = 0;
+            while i < affected.len() {
+                let a = affected[i] as usize;
+                i += 1;
+                for &c in &self.children[a] {
+                    if self.mark[c as usize] != epoch && !self.cols[c as usize].top {
+                        self.mark[c as usize] = epoch;
+                        affected.push(c);
+                    }
+                }
+            }
+        }
         stats.full = full;
         stats.affected = affected.len();
         if !affected.is_empty() {
@@ -742,72 +759,104 @@ impl Incremental {
             }
             structs.push(s);
         }
-        // Numeric factorization, in rank order.
+        // Numeric factorization by supernodes: runs of consecutive ranks where each column's
+        // structure is its successor plus the successor's structure (a chain sharing one
+        // structure). A run is eliminated in one frontal matrix and caches one update matrix, at
+        // its top; its columns are then stored one by one (for back-substitution).
         let mut new_cols: Vec<Column> = Vec::with_capacity(n);
         let mut new_children: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut rowmap = std::mem::take(&mut self.rowmap);
         rowmap.resize(self.dim.len(), NONE);
         let mut smap: Vec<usize> = Vec::new();
-        for r in 0..n {
-            let a = affected[order[r] as usize] as usize;
-            let da = self.dim[a];
-            let rows: Vec<u32> = structs[r]
+        let mut r0 = 0;
+        while r0 < n {
+            let mut r1 = r0;
+            while r1 + 1 < n
+                && structs[r1].first() == Some(&(r1 as u32 + 1))
+                && structs[r1][1..] == structs[r1 + 1][..]
+            {
+                r1 += 1;
+            }
+            let members: Vec<usize> = (r0..=r1)
+                .map(|r| affected[order[r] as usize] as usize)
+                .collect();
+            let top_rows: Vec<u32> = structs[r1]
                 .iter()
                 .map(|&rr| affected[order[rr as usize] as usize])
                 .collect();
-            let mut offs = Vec::with_capacity(rows.len());
-            let mut m = da;
-            for &v in &rows {
-                offs.push(m as u32);
+            let mut member_off = Vec::with_capacity(members.len());
+            let mut m = 0;
+            for &a in &members {
+                member_off.push(m);
+                rowmap[a] = m as u32;
+                m += self.dim[a];
+            }
+            let ds = m;
+            let mut top_offs = Vec::with_capacity(top_rows.len());
+            for &v in &top_rows {
+                top_offs.push(m);
                 rowmap[v as usize] = m as u32;
                 m += self.dim[v as usize];
             }
-            rowmap[a] = 0;
-            // The frontal matrix: its first `da` columns (`m × da`, column-major, becoming the
-            // panel of `L`), its trailing `s × s` part as a packed lower triangle (becoming
-            // the update matrix in place), and its right-hand side.
-            let s = m - da;
-            let mut front = vec![0.0; m * da];
+            // The frontal matrix: its first `ds` columns (`m × ds`, column-major, becoming the
+            // panels of `L`), its trailing `s × s` part as a packed lower triangle (becoming the
+            // update matrix in place), and its right-hand side.
+            let s = m - ds;
+            let mut front = vec![0.0; m * ds];
             let mut update = vec![0.0; s * (s + 1) / 2];
             let mut rhs = vec![0.0; m];
-            // H: the cached local systems of the edges at `a`, into its first columns.
-            for &er in &self.vertex_edges[a] {
-                self.edge_layout(er, &mut layout);
-                let width = self.graph.families[er.fam as usize].jacobian_width();
-                let stride = width * width + width;
-                let local = &self.cache[er.fam as usize]
-                    [er.e as usize * stride..(er.e as usize + 1) * stride];
-                let oa = layout
-                    .iter()
-                    .find(|&&(g, _)| g as usize == a)
-                    .map(|&(_, o)| o)
-                    .expect("vertex of its own edge");
-                for c in 0..da {
-                    rhs[c] -= local[width * width + oa + c];
-                }
-                for &(u, ou) in &layout {
-                    let target = rowmap[u as usize];
-                    if target == NONE || !self.is_free(u as usize) {
-                        continue;
-                    }
-                    let target = target as usize;
-                    let du = self.dim[u as usize];
+            // H: the cached local systems of the edges at each member, into its columns.
+            for (mi, &a) in members.iter().enumerate() {
+                let (da, o) = (self.dim[a], member_off[mi]);
+                for &er in &self.vertex_edges[a] {
+                    self.edge_layout(er, &mut layout);
+                    let width = self.graph.families[er.fam as usize].jacobian_width();
+                    let stride = width * width + width;
+                    let local = &self.cache[er.fam as usize]
+                        [er.e as usize * stride..(er.e as usize + 1) * stride];
+                    let oa = layout
+                        .iter()
+                        .find(|&&(g, _)| g as usize == a)
+                        .map(|&(_, o)| o)
+                        .expect("vertex of its own edge");
                     for c in 0..da {
-                        let src = &local[(oa + c) * width + ou..][..du];
-                        let dst = &mut front[c * m + target..][..du];
-                        for (x, &h) in dst.iter_mut().zip(src) {
-                            *x += h;
+                        rhs[o + c] -= local[width * width + oa + c];
+                    }
+                    for &(u, ou) in &layout {
+                        let target = rowmap[u as usize];
+                        // Rows before `a` belong to an earlier column.
+                        if target == NONE || (target as usize) < o || !self.is_free(u as usize) {
+                            continue;
+                        }
+                        let target = target as usize;
+                        let du = self.dim[u as usize];
+                        for c in 0..da {
+                            let src = &local[(oa + c) * width + ou..][..du];
+                            let dst = &mut front[(o + c) * m + target..][..du];
+                            for (x, &h) in dst.iter_mut().zip(src) {
+                                *x += h;
+                            }
                         }
                     }
                 }
             }
-            let max_diag = (0..da).fold(0.0f64, |mx, c| mx.max(front[c * m + c].abs()));
-            // Extend-add the children's update matrices.
-            for (from_new, c) in new_children[r]
-                .iter()
-                .map(|&c| (true, c))
-                .chain(orphans_of[r].iter().map(|&o| (false, o)))
-            {
+            let max_diag = (0..ds).fold(0.0f64, |mx, c| mx.max(front[c * m + c].abs()));
+            // Extend-add the update matrices of the children outside the run.
+            let outside = |c: u32| {
+                let rc = rank[self.local[c as usize] as usize] as usize;
+                !(r0..=r1).contains(&rc)
+            };
+            let mut kids: Vec<(bool, u32)> = Vec::new();
+            for r in r0..=r1 {
+                kids.extend(
+                    new_children[r]
+                        .iter()
+                        .filter(|&&c| outside(c))
+                        .map(|&c| (true, c)),
+                );
+                kids.extend(orphans_of[r].iter().map(|&o| (false, o)));
+            }
+            for (from_new, c) in kids {
                 let col = if from_new {
                     &new_cols[rank[self.local[c as usize] as usize] as usize]
                 } else {
@@ -832,12 +881,12 @@ impl Incremental {
                     let seg = &col.update[p..p + sc - jj];
                     p += sc - jj;
                     let rows_j = &smap[jj..];
-                    if monotone && tc >= da {
-                        // Packed column `tc − da` of the trailing part, from its diagonal.
-                        let base = packed_start(s, tc - da) - (tc - da);
+                    if monotone && tc >= ds {
+                        // Packed column `tc − ds` of the trailing part, from its diagonal.
+                        let base = packed_start(s, tc - ds) - (tc - ds);
                         let dst = &mut update[base..];
                         for (&tr, &v) in rows_j.iter().zip(seg) {
-                            dst[tr - da] += v;
+                            dst[tr - ds] += v;
                         }
                     } else if monotone {
                         let dst = &mut front[tc * m..(tc + 1) * m];
@@ -847,26 +896,30 @@ impl Incremental {
                     } else {
                         for (&tr, &v) in rows_j.iter().zip(seg) {
                             let (r, c) = if tr >= tc { (tr, tc) } else { (tc, tr) };
-                            if c < da {
+                            if c < ds {
                                 front[c * m + r] += v;
                             } else {
-                                update[packed_start(s, c - da) + r - c] += v;
+                                update[packed_start(s, c - ds) + r - c] += v;
                             }
                         }
                     }
                 }
             }
-            for &v in &rows {
+            for &a in &members {
+                rowmap[a] = NONE;
+            }
+            for &v in &top_rows {
                 rowmap[v as usize] = NONE;
             }
-            rowmap[a] = NONE;
             let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
-            if dense_llt(&mut front, m, da, epsilon).is_err() {
+            if let Err(c) = panel_llt(&mut front, m, ds, epsilon) {
                 self.rowmap = rowmap;
-                return Err(SolverError::NotPositiveDefinite { column: Some(a) });
+                let mi = member_off.partition_point(|&o| o <= c) - 1;
+                return Err(SolverError::NotPositiveDefinite {
+                    column: Some(members[mi]),
+                });
             }
-            solve_lower_transpose_right(&mut front, m, da);
-            for c in 0..da {
+            for c in 0..ds {
                 let mut v = rhs[c];
                 for t in 0..c {
                     v -= front[t * m + c] * rhs[t];
@@ -876,32 +929,60 @@ impl Incremental {
             // The update matrix U = F_rr − L_r L_rᵀ (its lower triangle) and its right-hand
             // side u = f_r − L_r y.
             let mut u = vec![0.0; s];
-            for i in 0..s {
-                let mut acc = rhs[da + i];
-                for t in 0..da {
-                    acc -= front[t * m + da + i] * rhs[t];
+            for (i, ui) in u.iter_mut().enumerate() {
+                let mut acc = rhs[ds + i];
+                for t in 0..ds {
+                    acc -= front[t * m + ds + i] * rhs[t];
                 }
-                u[i] = acc;
+                *ui = acc;
             }
-            match da {
+            match ds {
                 2 => update_lower::<2>(&front, m, s, &mut update),
                 3 => update_lower::<3>(&front, m, s, &mut update),
                 6 => update_lower::<6>(&front, m, s, &mut update),
-                _ => update_lower_dyn(&front, m, da, s, &mut update),
+                _ => update_lower_dyn(&front, m, ds, s, &mut update),
             }
-            rhs.truncate(da);
-            if let Some(&p) = structs[r].first() {
-                new_children[p as usize].push(a as u32);
+            // One column per member: its rows are the later members and the run's rows.
+            let last = members.len() - 1;
+            let (mut update, mut u) = (Some(update), Some(u));
+            for (mi, &a) in members.iter().enumerate() {
+                let (da, o) = (self.dim[a], member_off[mi]);
+                let mut rows: Vec<u32> = members[mi + 1..].iter().map(|&v| v as u32).collect();
+                rows.extend_from_slice(&top_rows);
+                let offs: Vec<u32> = member_off[mi + 1..]
+                    .iter()
+                    .chain(&top_offs)
+                    .map(|&x| (x - o) as u32)
+                    .collect();
+                let mi_m = m - o;
+                let mut panel = Vec::with_capacity(mi_m * da);
+                for c in 0..da {
+                    panel.extend_from_slice(&front[(o + c) * m + o..(o + c + 1) * m]);
+                }
+                if let Some(&p) = rows.first() {
+                    new_children[rank[self.local[p as usize] as usize] as usize].push(a as u32);
+                }
+                let top = mi == last;
+                new_cols.push(Column {
+                    rows,
+                    offs,
+                    m: mi_m,
+                    panel,
+                    y: rhs[o..o + da].to_vec(),
+                    update: if top {
+                        update.take().unwrap_or_default()
+                    } else {
+                        Vec::new()
+                    },
+                    u: if top {
+                        u.take().unwrap_or_default()
+                    } else {
+                        Vec::new()
+                    },
+                    top,
+                });
             }
-            new_cols.push(Column {
-                rows,
-                offs,
-                m,
-                panel: front,
-                y: rhs,
-                update,
-                u,
-            });
+            r0 = r1 + 1;
         }
         self.rowmap = rowmap;
         // Commit.
@@ -1071,6 +1152,40 @@ pub enum IncrementalError {
         /// Insertion index of the vertex.
         index: usize,
     },
+}
+
+/// Cholesky of the leading `d × d` block of an `m × d` column-major panel and the solve of
+/// the rows below it (`L_r = A_r L⁻ᵀ`), together, right-looking: each step scales one column
+/// and subtracts it from the later ones, contiguous over rows. Returns the local column of a
+/// pivot at or below `epsilon` (or not finite).
+fn panel_llt(panel: &mut [f64], m: usize, d: usize, epsilon: f64) -> Result<(), usize> {
+    for c in 0..d {
+        let v = panel[c * m + c];
+        // NaN fails `v > epsilon` too.
+        if v.is_nan() || v <= epsilon || v.is_infinite() {
+            return Err(c);
+        }
+        let p = v.sqrt();
+        let (left, right) = panel.split_at_mut((c + 1) * m);
+        let col = &mut left[c * m + c..];
+        col[0] = p;
+        let inv = 1.0 / p;
+        for x in &mut col[1..] {
+            *x *= inv;
+        }
+        let col = &*col;
+        for j in c + 1..d {
+            let ljc = col[j - c];
+            if ljc == 0.0 {
+                continue;
+            }
+            let dst = &mut right[(j - c - 1) * m + j..(j - c) * m];
+            for (x, &l) in dst.iter_mut().zip(&col[j - c..]) {
+                *x -= l * ljc;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Start of packed column `j` of the lower triangle of an `s × s` matrix.

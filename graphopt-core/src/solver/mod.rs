@@ -6,7 +6,7 @@
 //! iteration ([`LinearSolver::factor`]), then right-hand sides ([`LinearSolver::solve`]).
 //! Only slices and index arrays cross this seam.
 
-pub(crate) mod block_cholesky;
+mod block_cholesky;
 mod cholesky;
 mod dense;
 pub mod ordering;
