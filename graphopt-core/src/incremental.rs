@@ -23,10 +23,12 @@
 //!    after every unaffected one, in a fresh fill-reducing order of the affected part (AMD,
 //!    with the vertices of new edges last, as iSAM2's constrained COLAMD), so the newest
 //!    vertices sit at the root and the next update, which touches them again, stays small.
-//!    The elimination is multifrontal: every column keeps its update matrix (what eliminating
-//!    its subtree adds to its rows), so an unaffected subtree whose root hangs below an
-//!    affected column enters through that one stored matrix: the matrix form of iSAM2's
-//!    cached boundary factors;
+//!    The elimination is multifrontal and supernodal: a run of columns sharing one structure
+//!    (a clique of iSAM2's Bayes tree) is eliminated in one frontal matrix and keeps one update
+//!    matrix (what eliminating its subtree adds to its rows), so an unaffected subtree whose
+//!    top hangs below an affected column enters through that one stored matrix: the matrix
+//!    form of iSAM2's cached boundary factors. A run cut by the affected set is eliminated
+//!    again whole, as iSAM2 re-eliminates whole cliques;
 //! 3. **partial back-substitution**: `Δ` is recomputed for the affected vertices, then down the
 //!    tree into a subtree only while some vertex above it changed by more than
 //!    `wildfire_threshold` (iSAM2's wildfire); the graph's estimates are `x_lin ⊞ Δ` of the
@@ -102,7 +104,7 @@ pub struct UpdateStats {
     pub full: bool,
     /// Scalar entries stored for `L` after the update.
     pub factor_entries: usize,
-    /// Entries of the frontal matrices of the refactored columns (`Σ m²`): the dense work.
+    /// Entries of the frontal matrices of the refactored supernodes (`Σ m²`): the dense work.
     pub front_entries: usize,
     /// Wall time of the update, in seconds.
     pub seconds: f64,
@@ -216,6 +218,8 @@ pub struct Incremental {
     edge_mark: Vec<Vec<u32>>,
     /// Scratch of the numeric factorization: each row vertex's offset in the current panel.
     rowmap: Vec<u32>,
+    /// `Σ m²` over the frontal matrices of the last refactorization.
+    last_front_entries: usize,
 }
 
 impl Incremental {
@@ -274,6 +278,7 @@ impl Incremental {
             local: Vec::new(),
             edge_mark: Vec::new(),
             rowmap: Vec::new(),
+            last_front_entries: 0,
         }
     }
 
@@ -613,8 +618,7 @@ impl Incremental {
         if !affected.is_empty() {
             match self.refactor(&affected, epoch) {
                 Ok(order) => {
-                    stats.front_entries =
-                        order.iter().map(|&v| self.cols[v as usize].m.pow(2)).sum();
+                    stats.front_entries = self.last_front_entries;
                     self.needs_full = false;
                     stats.recomputed = self.back_substitute(&affected, &order, epoch);
                 }
@@ -769,6 +773,7 @@ impl Incremental {
         rowmap.resize(self.dim.len(), NONE);
         let mut smap: Vec<usize> = Vec::new();
         let mut r0 = 0;
+        self.last_front_entries = 0;
         while r0 < n {
             let mut r1 = r0;
             while r1 + 1 < n
@@ -802,6 +807,7 @@ impl Incremental {
             // panels of `L`), its trailing `s × s` part as a packed lower triangle (becoming the
             // update matrix in place), and its right-hand side.
             let s = m - ds;
+            self.last_front_entries += m * m;
             let mut front = vec![0.0; m * ds];
             let mut update = vec![0.0; s * (s + 1) / 2];
             let mut rhs = vec![0.0; m];
