@@ -1,20 +1,16 @@
 //! `graphopt simulate --outliers --ground-truth`, `optimize --gnc [--drop-rejected]` and
 //! `optimize --repair-information` as a user runs them.
 
+#[path = "support/cli.rs"]
+mod support_cli;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+use support_cli::graphopt;
 
 use graphopt::types::io::g2o::G2oGraph;
 use graphopt::types::sim::read_false_edges;
 use graphopt::types::EdgeSE2;
-
-fn graphopt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graphopt"))
-        .args(args)
-        .output()
-        .expect("run graphopt")
-}
 
 fn ok(args: &[&str]) -> Output {
     let out = graphopt(args);
@@ -27,10 +23,7 @@ fn ok(args: &[&str]) -> Output {
 }
 
 fn temp_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("graphopt-gnc-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support_cli::temp_dir("gnc", test)
 }
 
 fn s(p: &Path) -> &str {

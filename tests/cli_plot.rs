@@ -3,20 +3,15 @@
 //! `<circle>` filled with the trajectory colour), the trajectory as polylines through every
 //! pose, and one line per loop closure.
 
+#[path = "support/cli.rs"]
+mod support_cli;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use support_cli::graphopt;
 
 /// The colours `src/cli/plot.rs` draws with (SVG `#RRGGBB`).
 const TRAJECTORY: &str = "#1F77B4";
 const BEFORE: &str = "#A0A0A0";
 const CLOSURE: &str = "#D62728";
-
-fn graphopt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graphopt"))
-        .args(args)
-        .output()
-        .expect("run graphopt")
-}
 
 fn ok(args: &[&str]) -> String {
     let out = graphopt(args);
@@ -31,10 +26,7 @@ fn ok(args: &[&str]) -> String {
 
 /// A fresh temporary folder for one test.
 fn temp_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("graphopt-cli-plot-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support_cli::temp_dir("cli-plot", test)
 }
 
 fn s(p: &Path) -> &str {

@@ -1,21 +1,13 @@
 //! `graphopt replay` on a small simulated world: the figures in the stats JSON, the final
 //! estimate written, and errors on inputs it cannot replay.
 
+#[path = "support/cli.rs"]
+mod support_cli;
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn graphopt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graphopt"))
-        .args(args)
-        .output()
-        .expect("run graphopt")
-}
+use support_cli::graphopt;
 
 fn temp_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("graphopt-replay-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support_cli::temp_dir("replay", test)
 }
 
 #[test]

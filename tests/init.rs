@@ -2,24 +2,16 @@
 //! `global`, a bad kind is a usage error, and without `--guess` an edges-only file is still
 //! rejected with the position of the undefined vertex.
 
+#[path = "support/cli.rs"]
+mod support_cli;
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use support_cli::graphopt;
 
 use graphopt_types::io::g2o::Tags;
 use graphopt_types::sim::world2d::{World2d, World2dConfig};
 
-fn graphopt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graphopt"))
-        .args(args)
-        .output()
-        .expect("run graphopt")
-}
-
 fn temp_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("graphopt-init-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support_cli::temp_dir("init", test)
 }
 
 /// A simulated world written without its vertex and FIX lines; and the chi2 LM reaches from

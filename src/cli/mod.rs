@@ -92,3 +92,12 @@ pub fn failure(e: graphopt_problem::ProblemError) -> Failure {
     };
     (code, e.to_string())
 }
+
+/// Writes `json` (pretty-printed) to `path` atomically: the `--stats` files.
+pub fn write_json(path: &std::path::Path, json: &serde_json::Value) -> Result<(), Failure> {
+    graphopt_problem::write_atomic(
+        path,
+        serde_json::to_string_pretty(json).expect("json").as_bytes(),
+    )
+    .map_err(|e| (EXIT_OUTPUT, e.to_string()))
+}

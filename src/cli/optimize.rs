@@ -4,11 +4,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use graphopt_problem::{
-    write_atomic, AlgorithmKind, Event, Format, Guess, LmSchedule, Problem, ReadOptions, Robust,
-    RobustKernel, Settings, SolverKind, SolverPrecision, StartReport, Summary,
+    AlgorithmKind, Event, Format, Guess, LmSchedule, Problem, ReadOptions, Robust, RobustKernel,
+    Settings, SolverKind, SolverPrecision, StartReport, Summary,
 };
 
-use super::{failure, Failure, EXIT_OPTIMIZE, EXIT_OUTPUT};
+use super::{failure, Failure, EXIT_OPTIMIZE};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -401,13 +401,7 @@ fn write_stats(
         for (k, v) in extra {
             json[k] = v;
         }
-        write_atomic(
-            path,
-            serde_json::to_string_pretty(&json)
-                .expect("json")
-                .as_bytes(),
-        )
-        .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+        super::write_json(path, &json)?;
     }
     Ok(())
 }

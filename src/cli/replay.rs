@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-use graphopt_problem::{write_atomic, IncrementalOptions, ReadOptions, ReplayReport};
+use graphopt_problem::{IncrementalOptions, ReadOptions, ReplayReport};
 
-use super::{failure, Failure, EXIT_OUTPUT};
+use super::{failure, Failure};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -74,14 +74,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         );
     }
     if let Some(path) = &args.stats {
-        let json = stats_json(&p, &report);
-        write_atomic(
-            path,
-            serde_json::to_string_pretty(&json)
-                .expect("json")
-                .as_bytes(),
-        )
-        .map_err(|e| (EXIT_OUTPUT, e.to_string()))?;
+        super::write_json(path, &stats_json(&p, &report))?;
     }
     if let Some(path) = &args.output {
         p.write(path).map_err(failure)?;
