@@ -155,13 +155,19 @@ pub fn covariances_in(
         .collect();
     // Which rows each column vertex's solves must keep: its own (blocks) and those of the
     // vertices it is paired with.
+    // A map from column vertex to its entry, so that asking about many vertices stays linear.
     let mut rows_of: Vec<(AnyVertexId, Vec<AnyVertexId>)> = Vec::new();
-    let mut add =
-        |col: AnyVertexId, row: AnyVertexId| match rows_of.iter_mut().find(|(c, _)| *c == col) {
-            Some((_, rows)) if rows.contains(&row) => {}
-            Some((_, rows)) => rows.push(row),
-            None => rows_of.push((col, vec![row])),
-        };
+    let mut entry_of: HashMap<usize, usize> = HashMap::new();
+    let mut add = |col: AnyVertexId, row: AnyVertexId| {
+        let k = *entry_of.entry(col.index()).or_insert_with(|| {
+            rows_of.push((col, Vec::new()));
+            rows_of.len() - 1
+        });
+        let rows = &mut rows_of[k].1;
+        if !rows.contains(&row) {
+            rows.push(row);
+        }
+    };
     for &v in vertices {
         add(v, v);
     }

@@ -475,10 +475,7 @@ impl Problem {
 
     /// The graph.
     pub fn graph(&self) -> &Graph {
-        match &self.model {
-            Model::Graph(g) => &g.graph,
-            Model::Bal(p) => &p.graph,
-        }
+        graph_of(&self.model)
     }
 
     /// The graph, mutably.
@@ -759,13 +756,8 @@ impl Problem {
             name: name.to_string(),
             source,
         };
-        let graph = match &self.model {
-            Model::Graph(g) => &g.graph,
-            Model::Bal(b) => &b.graph,
-        };
-        let current = self.system.as_mut().is_some_and(|m| {
-            let s = m.get_mut().unwrap_or_else(|poisoned| poisoned.into_inner());
-            s.structure().is_current(graph) && s.solver().name() != "pcg"
+        let current = unlocked(&mut self.system).is_some_and(|s| {
+            s.structure().is_current(graph_of(&self.model)) && s.solver().name() != "pcg"
         });
         if !current {
             let solver = self.default_solver();
@@ -776,17 +768,8 @@ impl Problem {
                 .map_err(|e| fail(&self.name, MarginalsError::Structure(e)))?;
             self.system = Some(Mutex::new(built));
         }
-        let system = self
-            .system
-            .as_mut()
-            .expect("built above")
-            .get_mut()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        let graph = match &self.model {
-            Model::Graph(g) => &g.graph,
-            Model::Bal(b) => &b.graph,
-        };
-        graphopt_core::marginals::covariances_in(system, graph, &vs, &[])
+        let system = unlocked(&mut self.system).expect("built above");
+        graphopt_core::marginals::covariances_in(system, graph_of(&self.model), &vs, &[])
             .map(|c| c.blocks)
             .map_err(|source| fail(&self.name, source))
     }
@@ -899,6 +882,20 @@ pub struct WrittenText {
 }
 
 /// BAL: the camera index of a camera, or the point index of a point.
+/// The graph a model holds (a free function, so that it borrows the model field alone).
+fn graph_of(model: &Model) -> &Graph {
+    match model {
+        Model::Graph(g) => &g.graph,
+        Model::Bal(p) => &p.graph,
+    }
+}
+
+/// The kept system, reached through `&mut` (never locked; see [`Problem`]'s field).
+fn unlocked(slot: &mut Option<Mutex<System>>) -> Option<&mut System> {
+    slot.as_mut()
+        .map(|m| m.get_mut().unwrap_or_else(|poisoned| poisoned.into_inner()))
+}
+
 fn bal_index(p: &BalProblem, v: AnyVertexId) -> usize {
     let i = v.index();
     let nc = p.cameras.len();
