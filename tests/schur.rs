@@ -276,3 +276,43 @@ fn schur_precision_reaches_the_reduced_system() {
         assert!((a - b).abs() <= 1e-10 * scale, "{a} vs {b}");
     }
 }
+
+/// The Schur complement's forming is split over threads by ranges of the reduced system's
+/// block columns, each entry receiving its terms in point order: the step is bit-for-bit the
+/// same for any thread count (here on a street scene, whose points see a few consecutive
+/// cameras, so that most points fall within one thread's range and some across two).
+#[test]
+fn schur_step_does_not_depend_on_thread_count() {
+    use graphopt::types::sim::ba::{simulate, BaConfig, BaLayout};
+    let step = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut g = simulate(
+                &BaConfig {
+                    layout: BaLayout::Street,
+                    num_cameras: 12,
+                    num_points: 400,
+                    ..Default::default()
+                },
+                5,
+            )
+            .problem
+            .graph;
+            solve_with(&mut g, Box::new(Schur::default()), 1e-4)
+        })
+    };
+    let one = step(1);
+    assert!(one.iter().any(|v| *v != 0.0));
+    for t in [2, 3] {
+        let many = step(t);
+        assert!(
+            one.iter()
+                .zip(&many)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{t} threads give another step"
+        );
+    }
+}

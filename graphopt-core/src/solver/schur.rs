@@ -43,6 +43,8 @@ struct Point {
     /// Offset of the point's `T = W V⁻¹` in `Schur::t_values` (row-major: one row per camera
     /// row, `dim` columns).
     t_base: usize,
+    /// Index in `Schur::pair_base` of this point's first camera pair.
+    pair_start: usize,
 }
 
 /// Schur complement solver. Needs marginalized vertices (see `Graph::set_marginalized`);
@@ -53,9 +55,13 @@ pub struct Schur {
     h: BlockPattern,
     s: BlockPattern,
     points: Vec<Point>,
-    /// For each pair (a ≤ b) of cameras of each point, in point order then pair order: the
-    /// offset of block (a, b) of `S` within each column of block column b.
+    /// For each pair `x ≤ y` of each point's cameras `a_x ≤ a_y`, in point order, then by `y`,
+    /// then by `x` (pair `(x, y)` at `pair_start + y(y+1)/2 + x`): the offset of block
+    /// `(a_x, a_y)` of `S` within each column of block column `a_y`.
     pair_base: Vec<usize>,
+    /// Per block column of `S`: how many camera-pair products land in it (to split the
+    /// columns over threads by equal work).
+    col_work: Vec<usize>,
     /// Position in `S`'s values of each value of `H`'s kept columns (a prefix of `H`).
     hcc_to_s: Vec<usize>,
     s_values: Vec<f64>,
@@ -93,6 +99,7 @@ impl Schur {
             s: BlockPattern::default(),
             points: Vec::new(),
             pair_base: Vec::new(),
+            col_work: Vec::new(),
             hcc_to_s: Vec::new(),
             s_values: Vec::new(),
             v_inv: Vec::new(),
@@ -185,71 +192,73 @@ fn invert_block(
 
 impl Schur {
     /// `S −= Σ_p W_p V_p⁻¹ W_pᵀ` when every kept block is `C`-dimensional and every point
-    /// `P`-dimensional (BAL cameras and points: 9 and 3): fixed-size products on the stack.
+    /// `P`-dimensional (BAL cameras and points: 9 and 3): fixed-size kernels on the stack.
+    ///
+    /// Two passes, both split over rayon's threads: `V⁻¹` and `T = W V⁻¹` of every point
+    /// (independent per point), then the products `S_ab −= T_a W_bᵀ` (`a ≤ b`), with each
+    /// thread owning a range of `S`'s block columns and visiting the points in order. Every
+    /// entry of `S` thus receives its terms in point order whatever the number of threads, so
+    /// the result is bit-for-bit the same for any thread count.
     fn eliminate_uniform<const C: usize, const P: usize>(
         &mut self,
         pattern: &BlockPattern,
         values: &[f64],
     ) -> Result<(), SolverError> {
-        let mut vinv_off = 0;
-        let mut pair = 0;
-        let mut ws: Vec<SMatrix<f64, C, P>> = Vec::new();
-        let mut ts: Vec<SMatrix<f64, C, P>> = Vec::new();
-        for p in &self.points {
-            let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
-            // V from its upper triangle, then V⁻¹ by Cholesky.
-            let v = SMatrix::<f64, P, P>::from_fn(|r, c| {
-                let (r, c) = (r.min(c), r.max(c));
-                values[cols[c] + p.v_base + r]
+        let threads = rayon::current_num_threads().min(self.points.len().max(1));
+        // Pass 1: V⁻¹ and T per point, over chunks of points.
+        let bounds = split_even(self.points.len(), threads);
+        let mut jobs = Vec::with_capacity(threads);
+        {
+            let (mut vinv, mut t) = (&mut self.v_inv[..], &mut self.t_values[..]);
+            for w in bounds.windows(2) {
+                let pts = &self.points[w[0]..w[1]];
+                let t_len: usize = pts.iter().map(|p| p.cameras.len() * C * P).sum();
+                let (v_here, v_rest) = std::mem::take(&mut vinv).split_at_mut(pts.len() * P * P);
+                let (t_here, t_rest) = std::mem::take(&mut t).split_at_mut(t_len);
+                (vinv, t) = (v_rest, t_rest);
+                jobs.push((pts, v_here, t_here));
+            }
+        }
+        let invert = |(pts, vinv, t): (&[Point], &mut [f64], &mut [f64])| {
+            invert_points::<C, P>(pts, pattern, values, vinv, t)
+        };
+        let failed = if threads > 1 {
+            use rayon::prelude::*;
+            jobs.into_par_iter().map(invert).collect::<Vec<_>>()
+        } else {
+            jobs.into_iter().map(invert).collect()
+        };
+        if let Some(column) = failed.into_iter().flatten().next() {
+            return Err(SolverError::NotPositiveDefinite {
+                column: Some(column),
             });
-            let vinv = v
-                .cholesky()
-                .map(|ch| ch.inverse())
-                .filter(|m| m.iter().all(|x| x.is_finite()))
-                .ok_or(SolverError::NotPositiveDefinite {
-                    column: Some(p.start),
-                })?;
-            self.v_inv[vinv_off..vinv_off + P * P].copy_from_slice(vinv.as_slice());
-            vinv_off += P * P;
-            // W_a (C × P): column k of the point holds camera a's rows at offset wb.
-            ws.clear();
-            ts.clear();
-            for (x, &(_, wb)) in p.cameras.iter().enumerate() {
-                let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
-                let t = w * vinv;
-                let out = &mut self.t_values[p.t_base + x * C * P..][..C * P];
-                for r in 0..C {
-                    for k in 0..P {
-                        out[r * P + k] = t[(r, k)];
-                    }
-                }
-                ts.push(t);
-                ws.push(w);
+        }
+        // Pass 2: the camera-pair products, over ranges of S's block columns of equal work.
+        let splits = split_by_work(&self.col_work, threads);
+        let mut jobs = Vec::with_capacity(threads);
+        {
+            let mut rest = &mut self.s_values[..];
+            let mut taken = 0;
+            for w in splits.windows(2) {
+                let end = self.s.col_ptr[self.s.block_start[w[1]]];
+                let (here, tail) = std::mem::take(&mut rest).split_at_mut(end - taken);
+                jobs.push((w[0]..w[1], taken, here));
+                rest = tail;
+                taken = end;
             }
-            // S_ab −= T_a W_bᵀ for a ≤ b (cameras in increasing block order).
-            for (x, &(a, _)) in p.cameras.iter().enumerate() {
-                let ta = &ts[x];
-                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
-                    let base = self.pair_base[pair];
-                    pair += 1;
-                    let wb = &ws[y];
-                    let bstart = self.s.block_start[b];
-                    // Column cb of S_ab −= T_a W_b[cb, :]ᵀ: an axpy per point dimension over
-                    // the contiguous rows of T_a's columns.
-                    for cb in 0..C {
-                        let start = self.s.col_ptr[bstart + cb] + base;
-                        let rmax = if a == b { cb + 1 } else { C };
-                        let out = &mut self.s_values[start..start + rmax];
-                        for k in 0..P {
-                            let w = wb[(cb, k)];
-                            let column = &ta.as_slice()[k * C..k * C + rmax];
-                            for (o, &t) in out.iter_mut().zip(column) {
-                                *o -= t * w;
-                            }
-                        }
-                    }
-                }
-            }
+        }
+        let (points, pair_base, t_values, s) =
+            (&self.points, &self.pair_base, &self.t_values, &self.s);
+        let products = |(blocks, offset, out): (std::ops::Range<usize>, usize, &mut [f64])| {
+            pair_products::<C, P>(
+                points, pair_base, t_values, pattern, values, s, blocks, offset, out,
+            )
+        };
+        if threads > 1 {
+            use rayon::prelude::*;
+            jobs.into_par_iter().for_each(products);
+        } else {
+            jobs.into_iter().for_each(products);
         }
         Ok(())
     }
@@ -300,15 +309,16 @@ impl Schur {
                 }
             }
             self.t_values[p.t_base..p.t_base + t.len()].copy_from_slice(&t);
-            // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order).
-            for (x, &(a, _)) in p.cameras.iter().enumerate() {
-                let da = pattern.block_dim[a];
-                let ta = &t[row_off[x] * d..(row_off[x] + da) * d];
-                for (y, &(b, _)) in p.cameras.iter().enumerate().skip(x) {
+            // S_ab −= T_a W_bᵀ for a ≤ b (cameras are listed in increasing block order), in
+            // `pair_base`'s order.
+            for (y, &(b, _)) in p.cameras.iter().enumerate() {
+                let db = pattern.block_dim[b];
+                let wbm = &w[row_off[y] * d..(row_off[y] + db) * d];
+                for (x, &(a, _)) in p.cameras[..=y].iter().enumerate() {
+                    let da = pattern.block_dim[a];
+                    let ta = &t[row_off[x] * d..(row_off[x] + da) * d];
                     let base = self.pair_base[pair];
                     pair += 1;
-                    let db = pattern.block_dim[b];
-                    let wbm = &w[row_off[y] * d..(row_off[y] + db) * d];
                     let bstart = self.s.block_start[b];
                     for cb in 0..db {
                         let start = self.s.col_ptr[bstart + cb] + base;
@@ -383,6 +393,7 @@ impl LinearSolver for Schur {
                 cameras,
                 v_base: base,
                 t_base: t_len,
+                pair_start: 0,
             });
             t_len += base * pattern.block_dim[j];
         }
@@ -390,11 +401,14 @@ impl LinearSolver for Schur {
             .map_err(|e| SolverError::Factorization(e.to_string()))?;
         // Slots of every camera pair of every point in S.
         self.pair_base.clear();
-        for p in &self.points {
-            for (x, &(a, _)) in p.cameras.iter().enumerate() {
-                for &(b, _) in &p.cameras[x..] {
+        self.col_work = vec![0; nk];
+        for p in &mut self.points {
+            p.pair_start = self.pair_base.len();
+            for (y, &(b, _)) in p.cameras.iter().enumerate() {
+                self.col_work[b] += y + 1;
+                for &(a, _) in &p.cameras[..=y] {
                     self.pair_base
-                        .push(s.block_base(a.min(b), a.max(b)).expect("pair in S pattern"));
+                        .push(s.block_base(a, b).expect("pair in S pattern"));
                 }
             }
         }
@@ -499,5 +513,158 @@ impl LinearSolver for Schur {
         } else {
             Err(SolverError::NonFinite)
         }
+    }
+}
+
+/// `k + 1` boundaries splitting `0..n` into `k` ranges of (nearly) equal length.
+fn split_even(n: usize, k: usize) -> Vec<usize> {
+    (0..=k).map(|i| i * n / k.max(1)).collect()
+}
+
+/// `k + 1` block-column boundaries splitting `0..work.len()` into `k` ranges of about equal
+/// total work (some may be empty).
+fn split_by_work(work: &[usize], k: usize) -> Vec<usize> {
+    let total: usize = work.iter().sum();
+    let mut bounds = vec![0];
+    let mut acc = 0;
+    for (b, &w) in work.iter().enumerate() {
+        // Close range i once its share of the work is reached.
+        while bounds.len() < k && acc >= total * bounds.len() / k.max(1) && acc > 0 {
+            bounds.push(b);
+        }
+        acc += w;
+    }
+    while bounds.len() < k {
+        bounds.push(work.len());
+    }
+    bounds.push(work.len());
+    bounds
+}
+
+/// `V⁻¹` (column-major) and `T = W V⁻¹` (row-major, a camera's `C` rows after another's) of
+/// each point of `points`, into `v_inv` and `t_values` (this run of points' parts of them).
+/// Returns the first column of a point whose `V` is not positive definite.
+fn invert_points<const C: usize, const P: usize>(
+    points: &[Point],
+    pattern: &BlockPattern,
+    values: &[f64],
+    v_inv: &mut [f64],
+    t_values: &mut [f64],
+) -> Option<usize> {
+    let mut t_off = 0;
+    for (n, p) in points.iter().enumerate() {
+        let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
+        // V from its upper triangle, then V⁻¹ by Cholesky.
+        let v = SMatrix::<f64, P, P>::from_fn(|r, c| {
+            let (r, c) = (r.min(c), r.max(c));
+            values[cols[c] + p.v_base + r]
+        });
+        let Some(vinv) = v
+            .cholesky()
+            .map(|ch| ch.inverse())
+            .filter(|m| m.iter().all(|x| x.is_finite()))
+        else {
+            return Some(p.start);
+        };
+        v_inv[n * P * P..(n + 1) * P * P].copy_from_slice(vinv.as_slice());
+        // W_a (C × P): column k of the point holds camera a's rows at offset wb.
+        for &(_, wb) in &p.cameras {
+            let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
+            let t = w * vinv;
+            let out = &mut t_values[t_off..t_off + C * P];
+            for r in 0..C {
+                for k in 0..P {
+                    out[r * P + k] = t[(r, k)];
+                }
+            }
+            t_off += C * P;
+        }
+    }
+    None
+}
+
+/// `S_ab −= T_a W_bᵀ` for every camera pair `a ≤ b` of every point whose block column `b` is
+/// in `blocks`; `out` holds `S`'s values of those block columns, starting at `offset`.
+///
+/// Each column of a product is one fixed-size `C`-vector `T_a W_b[cb, :]ᵀ` computed in
+/// registers and subtracted once (rather than one pass over the column per point dimension).
+#[allow(clippy::too_many_arguments)]
+fn pair_products<const C: usize, const P: usize>(
+    points: &[Point],
+    pair_base: &[usize],
+    t_values: &[f64],
+    pattern: &BlockPattern,
+    values: &[f64],
+    s: &BlockPattern,
+    blocks: std::ops::Range<usize>,
+    offset: usize,
+    out: &mut [f64],
+) {
+    // T of the point's cameras, column-major (so that a column of a product is a sum of
+    // `P` scaled columns, vectorized over its rows).
+    let mut ts: Vec<[[f64; C]; P]> = Vec::new();
+    for p in points {
+        let cameras = &p.cameras;
+        let y0 = cameras.partition_point(|&(a, _)| a < blocks.start);
+        let y1 = cameras.partition_point(|&(a, _)| a < blocks.end);
+        if y0 == y1 {
+            continue;
+        }
+        let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
+        ts.clear();
+        for x in 0..y1 {
+            let t = &t_values[p.t_base + x * C * P..][..C * P];
+            ts.push(std::array::from_fn(|k| {
+                std::array::from_fn(|r| t[r * P + k])
+            }));
+        }
+        for (y, &(b, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
+            let w: [[f64; P]; C] =
+                std::array::from_fn(|cb| std::array::from_fn(|k| values[cols[k] + wb + cb]));
+            let bstart = s.block_start[b];
+            let pair0 = p.pair_start + y * (y + 1) / 2;
+            for (x, t) in ts.iter().enumerate().take(y + 1) {
+                let base = pair_base[pair0 + x];
+                for (cb, w) in w.iter().enumerate() {
+                    let start = s.col_ptr[bstart + cb] + base - offset;
+                    // The diagonal block (x = y) keeps its upper triangle only.
+                    let rows = if x == y { cb + 1 } else { C };
+                    let column = &mut out[start..start + rows];
+                    if rows == C {
+                        sub_product::<C, P>(column, t, w);
+                    } else {
+                        for (r, o) in column.iter_mut().enumerate() {
+                            let mut acc = t[0][r] * w[0];
+                            for k in 1..P {
+                                acc += t[k][r] * w[k];
+                            }
+                            *o -= acc;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `column −= T w` for a `C × P` matrix `T` stored by columns.
+#[inline(always)]
+fn sub_product<const C: usize, const P: usize>(
+    column: &mut [f64],
+    t: &[[f64; C]; P],
+    w: &[f64; P],
+) {
+    let column: &mut [f64; C] = column.try_into().expect("a full column of C rows");
+    let mut acc = [0.0; C];
+    for r in 0..C {
+        acc[r] = t[0][r] * w[0];
+    }
+    for k in 1..P {
+        for r in 0..C {
+            acc[r] += t[k][r] * w[k];
+        }
+    }
+    for r in 0..C {
+        column[r] -= acc[r];
     }
 }
