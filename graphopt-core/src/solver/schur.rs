@@ -59,6 +59,15 @@ pub struct Schur {
     /// then by `x` (pair `(x, y)` at `pair_start + y(y+1)/2 + x`): the offset of block
     /// `(a_x, a_y)` of `S` within each column of block column `a_y`.
     pair_base: Vec<usize>,
+    /// With fixed-size kernels (`uniform`): for the same pairs, the index of block
+    /// `(a_x, a_y)` in `S`'s `block_row_idx`, i.e. of its `C × C` block in `s_blocks`
+    /// (`pair_base` is then left empty).
+    pair_block: Vec<u32>,
+    /// The products `Σ_p T_a W_bᵀ` of each block of `S`'s upper pattern, each block a
+    /// contiguous column-major `C × C` array (diagonal blocks whole), in `block_row_idx`
+    /// order: a product then touches one contiguous run of memory, where `S`'s own columns
+    /// would put its `C` columns in `C` places. Subtracted into `s_values` at the end.
+    s_blocks: Vec<f64>,
     /// Per block column of `S`: how many camera-pair products land in it (to split the
     /// columns over threads by equal work).
     col_work: Vec<usize>,
@@ -100,6 +109,8 @@ impl Schur {
             points: Vec::new(),
             pair_base: Vec::new(),
             col_work: Vec::new(),
+            pair_block: Vec::new(),
+            s_blocks: Vec::new(),
             hcc_to_s: Vec::new(),
             s_values: Vec::new(),
             v_inv: Vec::new(),
@@ -237,21 +248,49 @@ impl Schur {
         let splits = split_by_work(&self.col_work, threads);
         let mut jobs = Vec::with_capacity(threads);
         {
-            let mut rest = &mut self.s_values[..];
+            let mut rest = &mut self.s_blocks[..];
             let mut taken = 0;
             for w in splits.windows(2) {
-                let end = self.s.col_ptr[self.s.block_start[w[1]]];
-                let (here, tail) = std::mem::take(&mut rest).split_at_mut(end - taken);
+                let end = self.s.block_col_ptr[w[1]];
+                let (here, tail) = std::mem::take(&mut rest).split_at_mut((end - taken) * C * C);
                 jobs.push((w[0]..w[1], taken, here));
                 rest = tail;
                 taken = end;
             }
         }
-        let (points, pair_base, t_values, s) =
-            (&self.points, &self.pair_base, &self.t_values, &self.s);
+        let (points, pair_block, t_values) = (&self.points, &self.pair_block, &self.t_values);
         let products = |(blocks, offset, out): (std::ops::Range<usize>, usize, &mut [f64])| {
+            // The whole loop is inlined into the target-feature context (`vectorize`), so
+            // that the AVX2 intrinsics inline too.
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                return simd.vectorize(
+                    #[inline(always)]
+                    || {
+                        pair_products::<C, P>(
+                            Kernel::Fma(simd),
+                            points,
+                            pair_block,
+                            t_values,
+                            pattern,
+                            values,
+                            blocks,
+                            offset,
+                            out,
+                        )
+                    },
+                );
+            }
             pair_products::<C, P>(
-                points, pair_base, t_values, pattern, values, s, blocks, offset, out,
+                Kernel::Plain,
+                points,
+                pair_block,
+                t_values,
+                pattern,
+                values,
+                blocks,
+                offset,
+                out,
             )
         };
         if threads > 1 {
@@ -259,6 +298,23 @@ impl Schur {
             jobs.into_par_iter().for_each(products);
         } else {
             jobs.into_iter().for_each(products);
+        }
+        // S −= the products, block by block (the upper triangle of diagonal blocks).
+        let s = &self.s;
+        for b in 0..s.num_blocks() {
+            let bstart = s.block_start[b];
+            for (pos, id) in (s.block_col_ptr[b]..s.block_col_ptr[b + 1]).enumerate() {
+                let diagonal = id + 1 == s.block_col_ptr[b + 1];
+                let block = &self.s_blocks[id * C * C..(id + 1) * C * C];
+                for cb in 0..C {
+                    let start = s.col_ptr[bstart + cb] + pos * C;
+                    let rows = if diagonal { cb + 1 } else { C };
+                    let column = &mut self.s_values[start..start + rows];
+                    for (o, v) in column.iter_mut().zip(&block[cb * C..]) {
+                        *o -= v;
+                    }
+                }
+            }
         }
         Ok(())
     }
@@ -399,19 +455,44 @@ impl LinearSolver for Schur {
         }
         let s = BlockPattern::from_block_adjacency(pattern.block_dim[..nk].to_vec(), adj)
             .map_err(|e| SolverError::Factorization(e.to_string()))?;
+        let dims = |r: std::ops::Range<usize>| {
+            let d = pattern.block_dim.get(r.start).copied();
+            d.filter(|&d| pattern.block_dim[r].iter().all(|&e| e == d))
+        };
+        self.uniform = dims(0..nk).zip(dims(nk..nb));
+        let fixed = fixed_kernel(self.uniform);
         // Slots of every camera pair of every point in S.
         self.pair_base.clear();
+        self.pair_block.clear();
         self.col_work = vec![0; nk];
+        let mut pairs = 0;
         for p in &mut self.points {
-            p.pair_start = self.pair_base.len();
+            p.pair_start = pairs;
             for (y, &(b, _)) in p.cameras.iter().enumerate() {
                 self.col_work[b] += y + 1;
+                pairs += y + 1;
+                let rows = &s.block_row_idx[s.block_col_ptr[b]..s.block_col_ptr[b + 1]];
                 for &(a, _) in &p.cameras[..=y] {
-                    self.pair_base
-                        .push(s.block_base(a, b).expect("pair in S pattern"));
+                    let pos = rows.binary_search(&a).expect("pair in S pattern");
+                    if fixed {
+                        let block = u32::try_from(s.block_col_ptr[b] + pos).map_err(|_| {
+                            SolverError::Factorization(
+                                "Schur complement: more than 2^32 blocks in the reduced system"
+                                    .into(),
+                            )
+                        })?;
+                        self.pair_block.push(block);
+                    } else {
+                        self.pair_base
+                            .push(rows[..pos].iter().map(|&r| s.block_dim[r]).sum());
+                    }
                 }
             }
         }
+        self.s_blocks = match self.uniform {
+            Some((c, _)) if fixed => vec![0.0; s.block_row_idx.len() * c * c],
+            _ => Vec::new(),
+        };
         // Map H's kept prefix to S.
         self.hcc_to_s = vec![0; pattern.col_ptr[self.n_kept]];
         for j in 0..nk {
@@ -432,11 +513,6 @@ impl LinearSolver for Schur {
         self.s_values = vec![0.0; s.nnz()];
         self.v_inv = vec![0.0; self.points.iter().map(|p| p.dim * p.dim).sum()];
         self.t_values = vec![0.0; t_len];
-        let dims = |r: std::ops::Range<usize>| {
-            let d = pattern.block_dim.get(r.start).copied();
-            d.filter(|&d| pattern.block_dim[r].iter().all(|&e| e == d))
-        };
-        self.uniform = dims(0..nk).zip(dims(nk..nb));
         self.inner.analyze(&s)?;
         self.s = s;
         self.factored = false;
@@ -583,23 +659,26 @@ fn invert_points<const C: usize, const P: usize>(
     None
 }
 
-/// `S_ab −= T_a W_bᵀ` for every camera pair `a ≤ b` of every point whose block column `b` is
-/// in `blocks`; `out` holds `S`'s values of those block columns, starting at `offset`.
+/// `T_a W_bᵀ` summed into the `C × C` block `(a, b)` of `out` for every camera pair `a ≤ b`
+/// of every point whose block column `b` is in `blocks`; `out` holds the blocks of those
+/// block columns, the first being block `first` of `S`'s pattern. `out` is zeroed first.
 ///
 /// Each column of a product is one fixed-size `C`-vector `T_a W_b[cb, :]ᵀ` computed in
-/// registers and subtracted once (rather than one pass over the column per point dimension).
+/// registers and added once (rather than one pass over the column per point dimension).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn pair_products<const C: usize, const P: usize>(
+    kernel: Kernel,
     points: &[Point],
-    pair_base: &[usize],
+    pair_block: &[u32],
     t_values: &[f64],
     pattern: &BlockPattern,
     values: &[f64],
-    s: &BlockPattern,
     blocks: std::ops::Range<usize>,
-    offset: usize,
+    first: usize,
     out: &mut [f64],
 ) {
+    out.iter_mut().for_each(|v| *v = 0.0);
     // T of the point's cameras, column-major (so that a column of a product is a sum of
     // `P` scaled columns, vectorized over its rows).
     let mut ts: Vec<[[f64; C]; P]> = Vec::new();
@@ -618,43 +697,58 @@ fn pair_products<const C: usize, const P: usize>(
                 std::array::from_fn(|r| t[r * P + k])
             }));
         }
-        for (y, &(b, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
+        for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
             let w: [[f64; P]; C] =
                 std::array::from_fn(|cb| std::array::from_fn(|k| values[cols[k] + wb + cb]));
-            let bstart = s.block_start[b];
             let pair0 = p.pair_start + y * (y + 1) / 2;
             for (x, t) in ts.iter().enumerate().take(y + 1) {
-                let base = pair_base[pair0 + x];
-                for (cb, w) in w.iter().enumerate() {
-                    let start = s.col_ptr[bstart + cb] + base - offset;
-                    // The diagonal block (x = y) keeps its upper triangle only.
-                    let rows = if x == y { cb + 1 } else { C };
-                    let column = &mut out[start..start + rows];
-                    if rows == C {
-                        sub_product::<C, P>(column, t, w);
-                    } else {
-                        for (r, o) in column.iter_mut().enumerate() {
-                            let mut acc = t[0][r] * w[0];
-                            for k in 1..P {
-                                acc += t[k][r] * w[k];
-                            }
-                            *o -= acc;
-                        }
-                    }
+                let block = (pair_block[pair0 + x] as usize - first) * C * C;
+                let block = &mut out[block..block + C * C];
+                for (column, w) in block.chunks_exact_mut(C).zip(&w) {
+                    kernel.add_product::<C, P>(column, t, w);
                 }
             }
         }
     }
 }
 
-/// `column −= T w` for a `C × P` matrix `T` stored by columns.
+/// The kernel of the Schur complement's forming: `column += T w` for a `C × P` matrix `T`
+/// stored by columns.
+#[derive(Clone, Copy)]
+enum Kernel {
+    /// Products and sums as written, in the vector width the build targets (SSE2 on x86-64).
+    Plain,
+    /// AVX2 with fused multiply-adds, four rows at a time (pulp's runtime detection: chosen
+    /// once per process by the processor, never by the thread count, so results stay
+    /// independent of it; a fused product rounds once, so they differ from `Plain`'s in the
+    /// last bits).
+    #[cfg(target_arch = "x86_64")]
+    Fma(pulp::x86::V3),
+}
+
+impl Kernel {
+    #[inline(always)]
+    fn add_product<const C: usize, const P: usize>(
+        self,
+        column: &mut [f64],
+        t: &[[f64; C]; P],
+        w: &[f64; P],
+    ) {
+        match self {
+            Self::Plain => add_product_plain::<C, P>(column, t, w),
+            #[cfg(target_arch = "x86_64")]
+            Self::Fma(simd) => add_product_fma::<C, P>(simd, column, t, w),
+        }
+    }
+}
+
+/// `column += T w`, products and sums as written.
 #[inline(always)]
-fn sub_product<const C: usize, const P: usize>(
+fn add_product_plain<const C: usize, const P: usize>(
     column: &mut [f64],
     t: &[[f64; C]; P],
     w: &[f64; P],
 ) {
-    let column: &mut [f64; C] = column.try_into().expect("a full column of C rows");
     let mut acc = [0.0; C];
     for r in 0..C {
         acc[r] = t[0][r] * w[0];
@@ -664,7 +758,74 @@ fn sub_product<const C: usize, const P: usize>(
             acc[r] += t[k][r] * w[k];
         }
     }
-    for r in 0..C {
-        column[r] -= acc[r];
+    for (o, a) in column.iter_mut().zip(acc) {
+        *o += a;
+    }
+}
+
+/// `column += T w` with AVX2 fused multiply-adds: rows in groups of four, the rest one by one.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn add_product_fma<const C: usize, const P: usize>(
+    simd: pulp::x86::V3,
+    column: &mut [f64],
+    t: &[[f64; C]; P],
+    w: &[f64; P],
+) {
+    use pulp::f64x4;
+    let quad = |a: &[f64]| f64x4(a[0], a[1], a[2], a[3]);
+    let mut r = 0;
+    while r + 4 <= C {
+        let mut s = quad(&column[r..]);
+        for k in 0..P {
+            s = simd.mul_add_f64x4(quad(&t[k][r..]), simd.splat_f64x4(w[k]), s);
+        }
+        column[r..r + 4].copy_from_slice(&[s.0, s.1, s.2, s.3]);
+        r += 4;
+    }
+    while r < C {
+        let mut s = column[r];
+        for k in 0..P {
+            s = t[k][r].mul_add(w[k], s);
+        }
+        column[r] = s;
+        r += 1;
+    }
+}
+
+/// Whether `(camera, point)` dimensions have a fixed-size kernel (see `Schur::factor`).
+fn fixed_kernel(uniform: Option<(usize, usize)>) -> bool {
+    matches!(uniform, Some((9, 3) | (6, 3) | (3, 2)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 kernel computes what the plain one does, to rounding (it fuses products), on
+    /// the three fixed sizes; on a processor without AVX2 there is nothing to compare.
+    #[test]
+    fn fma_kernel_agrees_with_plain() {
+        fn check<const C: usize, const P: usize>() {
+            let t: [[f64; C]; P] = std::array::from_fn(|k| {
+                std::array::from_fn(|r| (r as f64 - 3.3) * (k as f64 + 0.7))
+            });
+            let w: [f64; P] = std::array::from_fn(|k| 1.0 / (k as f64 + 1.3));
+            let mut plain: [f64; C] = std::array::from_fn(|r| r as f64 * 0.25);
+            let mut fused = plain;
+            Kernel::Plain.add_product::<C, P>(&mut plain, &t, &w);
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                simd.vectorize(|| Kernel::Fma(simd).add_product::<C, P>(&mut fused, &t, &w));
+                for (a, b) in plain.iter().zip(&fused) {
+                    assert!((a - b).abs() <= 1e-13 * a.abs().max(1.0), "{a} vs {b}");
+                }
+                // And it did add: the result is not the input.
+                assert!(fused.iter().zip(0..).any(|(v, r)| *v != r as f64 * 0.25));
+            }
+        }
+        check::<9, 3>();
+        check::<6, 3>();
+        check::<3, 2>();
     }
 }
