@@ -231,10 +231,19 @@ fn upper_tr_mul<const E: usize, const D: usize>(
     x: &SMatrix<f64, E, D>,
 ) -> SMatrix<f64, D, D> {
     let mut h = SMatrix::<f64, D, D>::zeros();
-    for c in 0..D {
-        let xc = x.column(c);
-        for r in 0..=c {
-            h[(r, c)] = jac.column(r).dot(&xc);
+    let (j, xs) = (jac.as_slice(), x.as_slice());
+    for (c, (hc, xc)) in h
+        .as_mut_slice()
+        .chunks_exact_mut(D)
+        .zip(xs.chunks_exact(E))
+        .enumerate()
+    {
+        for (o, jr) in hc[..=c].iter_mut().zip(j.chunks_exact(E)) {
+            let mut s = jr[0] * xc[0];
+            for e in 1..E {
+                s += jr[e] * xc[e];
+            }
+            *o = s;
         }
     }
     h
@@ -271,6 +280,10 @@ fn robust_local_system<const E: usize, const D: usize>(
 }
 
 /// Adds one edge's local system into `H` and `b` through its slots.
+///
+/// Every column of a block is added as one slice of the local system's column-major upper
+/// triangle (the rows of a block column are contiguous in both), so the adds carry no
+/// per-entry index arithmetic or bounds checks; only a block stored transposed reads a row.
 #[inline]
 fn scatter<S: VertexSet, const D: usize>(
     local: &Local<D>,
@@ -279,14 +292,15 @@ fn scatter<S: VertexSet, const D: usize>(
     acc: &mut Accumulator<'_>,
 ) {
     let n = S::N;
+    let hs = local.h.as_slice();
     let mut p = 0;
     for k in 0..n {
         let (ok, dk) = (S::offset(k), S::dim(k));
         let bo = b_offset[k];
         if bo != NOT_IN_SYSTEM {
             let bo = bo as usize;
-            for r in 0..dk {
-                acc.b[bo + r] += local.b[ok + r];
+            for (d, s) in acc.b[bo..bo + dk].iter_mut().zip(&local.b.as_slice()[ok..]) {
+                *d += s;
             }
         }
         for l in k..n {
@@ -300,16 +314,18 @@ fn scatter<S: VertexSet, const D: usize>(
             if k == l {
                 for c in 0..dk {
                     let start = acc.col_ptr[col0 + c] + base;
-                    for r in 0..=c {
-                        acc.h[start + r] += local.h[(ok + r, ok + c)];
+                    let src = &hs[(ok + c) * D + ok..][..=c];
+                    for (d, s) in acc.h[start..=start + c].iter_mut().zip(src) {
+                        *d += s;
                     }
                 }
             } else if !slot.transposed {
                 // Stored block is H_kl: rows of k, columns of l.
                 for c in 0..dl {
                     let start = acc.col_ptr[col0 + c] + base;
-                    for r in 0..dk {
-                        acc.h[start + r] += local.h[(ok + r, ol + c)];
+                    let src = &hs[(ol + c) * D + ok..][..dk];
+                    for (d, s) in acc.h[start..start + dk].iter_mut().zip(src) {
+                        *d += s;
                     }
                 }
             } else {
@@ -317,8 +333,9 @@ fn scatter<S: VertexSet, const D: usize>(
                 // triangle of the local system, which is all that is computed).
                 for c in 0..dk {
                     let start = acc.col_ptr[col0 + c] + base;
-                    for r in 0..dl {
-                        acc.h[start + r] += local.h[(ok + c, ol + r)];
+                    let src = hs[ol * D + ok + c..].iter().step_by(D);
+                    for (d, s) in acc.h[start..start + dl].iter_mut().zip(src) {
+                        *d += s;
                     }
                 }
             }

@@ -319,6 +319,56 @@ impl Schur {
         Ok(())
     }
 
+    /// [`LinearSolver::solve`] with `C`-dimensional cameras and `P`-dimensional points:
+    /// `r_c −= T r_p`, the reduced system, then `x_p = V⁻¹ r_p − Tᵀ x_c`, on fixed-size
+    /// arrays.
+    fn solve_uniform<const C: usize, const P: usize>(
+        &mut self,
+        rhs: &mut [f64],
+    ) -> Result<(), SolverError> {
+        let h = &self.h;
+        for p in &self.points {
+            let rp: [f64; P] = std::array::from_fn(|k| rhs[p.start + k]);
+            let ts = self.t_values[p.t_base..].chunks_exact(C * P);
+            for (&(a, _), t) in p.cameras.iter().zip(ts) {
+                let rc = &mut rhs[h.block_start[a]..h.block_start[a] + C];
+                for (r, o) in rc.iter_mut().enumerate() {
+                    let mut acc = t[r * P] * rp[0];
+                    for k in 1..P {
+                        acc += t[r * P + k] * rp[k];
+                    }
+                    *o -= acc;
+                }
+            }
+        }
+        let (xc, xp) = rhs.split_at_mut(self.n_kept);
+        self.inner.solve(xc)?;
+        for (p, vinv) in self.points.iter().zip(self.v_inv.chunks_exact(P * P)) {
+            let off = p.start - self.n_kept;
+            let mut z: [f64; P] = [0.0; P];
+            for (k, col) in vinv.chunks_exact(P).enumerate() {
+                for (zi, v) in z.iter_mut().zip(col) {
+                    *zi += v * xp[off + k];
+                }
+            }
+            let ts = self.t_values[p.t_base..].chunks_exact(C * P);
+            for (&(a, _), t) in p.cameras.iter().zip(ts) {
+                let x = &xc[h.block_start[a]..h.block_start[a] + C];
+                for (r, &xr) in x.iter().enumerate() {
+                    for k in 0..P {
+                        z[k] -= t[r * P + k] * xr;
+                    }
+                }
+            }
+            xp[off..off + P].copy_from_slice(&z);
+        }
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolverError::NonFinite)
+        }
+    }
+
     /// `S −= Σ_p W_p V_p⁻¹ W_pᵀ` for blocks of any dimensions.
     fn eliminate_mixed(
         &mut self,
@@ -539,6 +589,12 @@ impl LinearSolver for Schur {
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
         if !self.factored {
             return Err(SolverError::NotFactored);
+        }
+        match self.uniform {
+            Some((9, 3)) => return self.solve_uniform::<9, 3>(rhs),
+            Some((6, 3)) => return self.solve_uniform::<6, 3>(rhs),
+            Some((3, 2)) => return self.solve_uniform::<3, 2>(rhs),
+            _ => {}
         }
         let h = &self.h;
         // One scratch of the largest point dimension (2 or 3 in practice).
