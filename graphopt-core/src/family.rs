@@ -114,11 +114,26 @@ pub trait EdgeFamily: Send + Sync {
     fn as_any_mut(&mut self) -> &mut dyn Any;
 }
 
-/// Per-edge result of a parallel linearization, added to `H` afterwards in edge order.
+/// Per-edge result of a linearization, added to `H` afterwards in edge order. Computed in
+/// place into a reused buffer (one per edge in parallel runs, one in all in sequential ones):
+/// at `D = 12` it is 1.2 KB, which returned by value per edge cost a copy and a zeroing.
+/// Only the upper triangle of `h` is meaningful; the strict lower one holds whatever an
+/// earlier edge left.
+#[derive(Clone)]
 struct Local<const D: usize> {
     h: SMatrix<f64, D, D>,
     b: SVector<f64, D>,
     chi2: f64,
+}
+
+impl<const D: usize> Local<D> {
+    fn zeros() -> Self {
+        Self {
+            h: SMatrix::zeros(),
+            b: SVector::zeros(),
+            chi2: 0.0,
+        }
+    }
 }
 
 /// All edges of type `Ed`.
@@ -209,28 +224,28 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
 /// `J ᵀ Ω J`, `Jᵀ Ω e` and `eᵀ Ω e` of one edge.
 #[inline]
 fn local_system<const E: usize, const D: usize>(
+    out: &mut Local<D>,
     e: &SVector<f64, E>,
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
-) -> Local<D> {
+) {
     let oj = info * jac;
     let oe = info * e;
-    Local {
-        h: upper_tr_mul(jac, &oj),
-        b: jac.tr_mul(&oe),
-        chi2: e.dot(&oe),
-    }
+    upper_tr_mul(&mut out.h, jac, &oj);
+    out.b = jac.tr_mul(&oe);
+    out.chi2 = e.dot(&oe);
 }
 
-/// The upper triangle (rows ≤ columns) of `Jᵀ X`; the strict lower triangle is left zero.
+/// The upper triangle (rows ≤ columns) of `Jᵀ X` into `h`; the strict lower triangle is left
+/// as it was.
 /// `H` is symmetric and [`scatter`] reads only that triangle, so this halves the work of the
 /// largest product of a linearization. Each entry is a dot product of two contiguous columns.
 #[inline]
 fn upper_tr_mul<const E: usize, const D: usize>(
+    h: &mut SMatrix<f64, D, D>,
     jac: &SMatrix<f64, E, D>,
     x: &SMatrix<f64, E, D>,
-) -> SMatrix<f64, D, D> {
-    let mut h = SMatrix::<f64, D, D>::zeros();
+) {
     let (j, xs) = (jac.as_slice(), x.as_slice());
     for (c, (hc, xc)) in h
         .as_mut_slice()
@@ -246,22 +261,22 @@ fn upper_tr_mul<const E: usize, const D: usize>(
             *o = s;
         }
     }
-    h
 }
 
 /// [`local_system`] with the IRLS weighting of a robust kernel and the edge's weight `c`:
 /// `Ω' = c·ρ'(s)·Ω`, cost `c·ρ(s)`.
 #[inline]
 fn robust_local_system<const E: usize, const D: usize>(
+    out: &mut Local<D>,
     e: &SVector<f64, E>,
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
     kernel: Option<&dyn RobustKernel>,
     weight: f64,
-) -> Local<D> {
+) {
     let oe = info * e;
     let (rho, w) = match kernel {
-        None if weight == 1.0 => return local_system(e, jac, info),
+        None if weight == 1.0 => return local_system(out, e, jac, info),
         None => {
             let s = e.dot(&oe);
             (weight * s, weight)
@@ -272,11 +287,9 @@ fn robust_local_system<const E: usize, const D: usize>(
         }
     };
     let oj = (info * jac) * w;
-    Local {
-        h: upper_tr_mul(jac, &oj),
-        b: jac.tr_mul(&(oe * w)),
-        chi2: rho,
-    }
+    upper_tr_mul(&mut out.h, jac, &oj);
+    out.b = jac.tr_mul(&(oe * w));
+    out.chi2 = rho;
 }
 
 /// Adds one edge's local system into `H` and `b` through its slots.
@@ -501,6 +514,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
             cache.resize(self.edges.len() * stride, 0.0);
         }
         let st = <Ed::Vertices as VertexSet>::stores(stores);
+        let mut local = Local::zeros();
         for &e in edges {
             let e = e as usize;
             let mut buf = [0u32; 8];
@@ -510,7 +524,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> EdgeFamily for Family<Ed, E
             let (err, jac) = edge.linearize(x);
             let kernel = self.kernels.get(e).and_then(|k| k.as_deref());
             let weight = self.weights.get(e).copied().unwrap_or(1.0);
-            let local = robust_local_system(&err, &jac, edge.information(), kernel, weight);
+            robust_local_system(&mut local, &err, &jac, edge.information(), kernel, weight);
             let out = &mut cache[e * stride..(e + 1) * stride];
             for c in 0..D {
                 for r in 0..D {
@@ -616,7 +630,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
         let np = n * (n + 1) / 2;
         let st = <Ed::Vertices as VertexSet>::stores(stores);
         let (edges, vertices) = (&self.edges, &self.vertices);
-        let compute = |e: usize| {
+        let compute = |e: usize, local: &mut Local<D>| {
             let mut buf = [0u32; 8];
             for (k, &(_, l)) in vertices[e * n..(e + 1) * n].iter().enumerate() {
                 buf[k] = l;
@@ -625,16 +639,17 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             let edge = &edges[e];
             let (err, jac) = edge.linearize(x);
             let (kernel, weight) = kernel_of(e);
-            robust_local_system(&err, &jac, edge.information(), kernel, weight)
+            robust_local_system(local, &err, &jac, edge.information(), kernel, weight)
         };
         let mut chi2 = 0.0;
         let mut chunk_chi2 = 0.0;
         if let Some(scratch) = scratch {
-            (0..edges.len())
-                .into_par_iter()
+            scratch.resize(edges.len(), Local::zeros());
+            scratch
+                .par_iter_mut()
                 .with_min_len(CHUNK / 4)
-                .map(compute)
-                .collect_into_vec(scratch);
+                .enumerate()
+                .for_each(|(e, local)| compute(e, local));
             for (e, local) in scratch.iter().enumerate() {
                 scatter::<Ed::Vertices, D>(
                     local,
@@ -649,8 +664,9 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
                 }
             }
         } else {
+            let mut local = Local::zeros();
             for e in 0..edges.len() {
-                let local = compute(e);
+                compute(e, &mut local);
                 scatter::<Ed::Vertices, D>(
                     &local,
                     &layout.b_offset[e * n..(e + 1) * n],

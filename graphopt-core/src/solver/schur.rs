@@ -40,8 +40,9 @@ struct Point {
     cameras: Vec<(usize, usize)>,
     /// Offset of `V` (upper) within each point column.
     v_base: usize,
-    /// Offset of the point's `T = W V⁻¹` in `Schur::t_values` (row-major: one row per camera
-    /// row, `dim` columns).
+    /// Offset of the point's `T = W V⁻¹` in `Schur::t_values`: with fixed-size kernels one
+    /// `C × P` block per camera, column-major; otherwise row-major, one row per camera row,
+    /// `dim` columns.
     t_base: usize,
     /// Index in `Schur::pair_base` of this point's first camera pair.
     pair_start: usize,
@@ -333,9 +334,9 @@ impl Schur {
             for (&(a, _), t) in p.cameras.iter().zip(ts) {
                 let rc = &mut rhs[h.block_start[a]..h.block_start[a] + C];
                 for (r, o) in rc.iter_mut().enumerate() {
-                    let mut acc = t[r * P] * rp[0];
+                    let mut acc = t[r] * rp[0];
                     for k in 1..P {
-                        acc += t[r * P + k] * rp[k];
+                        acc += t[k * C + r] * rp[k];
                     }
                     *o -= acc;
                 }
@@ -356,7 +357,7 @@ impl Schur {
                 let x = &xc[h.block_start[a]..h.block_start[a] + C];
                 for (r, &xr) in x.iter().enumerate() {
                     for k in 0..P {
-                        z[k] -= t[r * P + k] * xr;
+                        z[k] -= t[k * C + r] * xr;
                     }
                 }
             }
@@ -703,12 +704,7 @@ fn invert_points<const C: usize, const P: usize>(
         for &(_, wb) in &p.cameras {
             let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
             let t = w * vinv;
-            let out = &mut t_values[t_off..t_off + C * P];
-            for r in 0..C {
-                for k in 0..P {
-                    out[r * P + k] = t[(r, k)];
-                }
-            }
+            t_values[t_off..t_off + C * P].copy_from_slice(t.as_slice());
             t_off += C * P;
         }
     }
@@ -735,9 +731,6 @@ fn pair_products<const C: usize, const P: usize>(
     out: &mut [f64],
 ) {
     out.iter_mut().for_each(|v| *v = 0.0);
-    // T of the point's cameras, column-major (so that a column of a product is a sum of
-    // `P` scaled columns, vectorized over its rows).
-    let mut ts: Vec<[[f64; C]; P]> = Vec::new();
     for p in points {
         let cameras = &p.cameras;
         let y0 = cameras.partition_point(|&(a, _)| a < blocks.start);
@@ -746,18 +739,22 @@ fn pair_products<const C: usize, const P: usize>(
             continue;
         }
         let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
-        ts.clear();
-        for x in 0..y1 {
-            let t = &t_values[p.t_base + x * C * P..][..C * P];
-            ts.push(std::array::from_fn(|k| {
-                std::array::from_fn(|r| t[r * P + k])
-            }));
-        }
+        // T of the point's cameras, each C × P by columns: a column of a product is a sum
+        // of `P` scaled columns, vectorized over its rows.
+        let (ts, _) = t_values[p.t_base..p.t_base + y1 * C * P].as_chunks::<C>();
+        let ts = ts
+            .chunks_exact(P)
+            .map(|t| <&[[f64; C]; P]>::try_from(t).expect("P columns"));
         for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
-            let w: [[f64; P]; C] =
-                std::array::from_fn(|cb| std::array::from_fn(|k| values[cols[k] + wb + cb]));
+            // W_b by rows: column k of the point holds camera b's C rows at offset wb.
+            let mut w = [[0.0; P]; C];
+            for (k, &col) in cols.iter().enumerate() {
+                for (wr, v) in w.iter_mut().zip(&values[col + wb..col + wb + C]) {
+                    wr[k] = *v;
+                }
+            }
             let pair0 = p.pair_start + y * (y + 1) / 2;
-            for (x, t) in ts.iter().enumerate().take(y + 1) {
+            for (x, t) in ts.clone().enumerate().take(y + 1) {
                 let block = (pair_block[pair0 + x] as usize - first) * C * C;
                 let block = &mut out[block..block + C * C];
                 for (column, w) in block.chunks_exact_mut(C).zip(&w) {
