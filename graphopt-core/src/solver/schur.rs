@@ -13,8 +13,6 @@
 //! the map from `H`'s slots are built once in `analyze`. `S` is solved by an inner solver
 //! (sparse Cholesky, PCG or dense). LM damping applied to `H` reaches both `S` and `V`.
 
-use nalgebra::SMatrix;
-
 use super::{LinearSolver, SolverKind};
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
@@ -232,6 +230,14 @@ impl Schur {
             }
         }
         let invert = |(pts, vinv, t): (&[Point], &mut [f64], &mut [f64])| {
+            // Compiled for AVX2 where present (no fused products here: same bits either way).
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                return simd.vectorize(
+                    #[inline(always)]
+                    || invert_points::<C, P>(pts, pattern, values, vinv, t),
+                );
+            }
             invert_points::<C, P>(pts, pattern, values, vinv, t)
         };
         let failed = if threads > 1 {
@@ -674,9 +680,10 @@ fn split_by_work(work: &[usize], k: usize) -> Vec<usize> {
     bounds
 }
 
-/// `V⁻¹` (column-major) and `T = W V⁻¹` (row-major, a camera's `C` rows after another's) of
-/// each point of `points`, into `v_inv` and `t_values` (this run of points' parts of them).
+/// `V⁻¹` (column-major) and `T = W V⁻¹` (a `C × P` block per camera, column-major) of each
+/// point of `points`, into `v_inv` and `t_values` (this run of points' parts of them).
 /// Returns the first column of a point whose `V` is not positive definite.
+#[inline(always)]
 fn invert_points<const C: usize, const P: usize>(
     points: &[Point],
     pattern: &BlockPattern,
@@ -685,30 +692,92 @@ fn invert_points<const C: usize, const P: usize>(
     t_values: &mut [f64],
 ) -> Option<usize> {
     let mut t_off = 0;
-    for (n, p) in points.iter().enumerate() {
+    for (p, out) in points.iter().zip(v_inv.chunks_exact_mut(P * P)) {
         let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
-        // V from its upper triangle, then V⁻¹ by Cholesky.
-        let v = SMatrix::<f64, P, P>::from_fn(|r, c| {
-            let (r, c) = (r.min(c), r.max(c));
-            values[cols[c] + p.v_base + r]
-        });
-        let Some(vinv) = v
-            .cholesky()
-            .map(|ch| ch.inverse())
-            .filter(|m| m.iter().all(|x| x.is_finite()))
-        else {
+        // V from its upper triangle.
+        let mut v = [[0.0; P]; P];
+        for (c, &col) in cols.iter().enumerate() {
+            for r in 0..=c {
+                v[r][c] = values[col + p.v_base + r];
+                v[c][r] = v[r][c];
+            }
+        }
+        let Some(inv) = spd_inverse::<P>(&v) else {
             return Some(p.start);
         };
-        v_inv[n * P * P..(n + 1) * P * P].copy_from_slice(vinv.as_slice());
-        // W_a (C × P): column k of the point holds camera a's rows at offset wb.
+        for (o, column) in out.chunks_exact_mut(P).zip(&inv) {
+            o.copy_from_slice(column);
+        }
+        // W_a (C × P): column k of the point holds camera a's rows at offset wb; column j of
+        // T is Σ_k V⁻¹[k][j] W[:, k].
         for &(_, wb) in &p.cameras {
-            let w = SMatrix::<f64, C, P>::from_fn(|r, k| values[cols[k] + wb + r]);
-            let t = w * vinv;
-            t_values[t_off..t_off + C * P].copy_from_slice(t.as_slice());
+            let t = &mut t_values[t_off..t_off + C * P];
+            for (j, tj) in t.chunks_exact_mut(C).enumerate() {
+                let w0 = &values[cols[0] + wb..cols[0] + wb + C];
+                for (o, &x) in tj.iter_mut().zip(w0) {
+                    *o = x * inv[0][j];
+                }
+                for k in 1..P {
+                    let wk = &values[cols[k] + wb..cols[k] + wb + C];
+                    for (o, &x) in tj.iter_mut().zip(wk) {
+                        *o += x * inv[k][j];
+                    }
+                }
+            }
             t_off += C * P;
         }
     }
     None
+}
+
+/// The inverse of a small symmetric positive definite matrix, by Cholesky `V = L Lᵀ` and
+/// `V⁻¹ = L⁻ᵀ L⁻¹` on the stack; `None` when a pivot is not positive or a result not finite.
+#[inline(always)]
+fn spd_inverse<const P: usize>(v: &[[f64; P]; P]) -> Option<[[f64; P]; P]> {
+    let mut l = [[0.0; P]; P];
+    for j in 0..P {
+        let mut d = v[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        for i in j + 1..P {
+            let mut s = v[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / ljj;
+        }
+    }
+    // M = L⁻¹, lower triangular.
+    let mut m = [[0.0; P]; P];
+    for j in 0..P {
+        m[j][j] = 1.0 / l[j][j];
+        for i in j + 1..P {
+            let mut s = 0.0;
+            for k in j..i {
+                s -= l[i][k] * m[k][j];
+            }
+            m[i][j] = s / l[i][i];
+        }
+    }
+    // V⁻¹ = Mᵀ M.
+    let mut inv = [[0.0; P]; P];
+    for i in 0..P {
+        for j in 0..=i {
+            let mut s = 0.0;
+            for k in i..P {
+                s += m[k][i] * m[k][j];
+            }
+            inv[i][j] = s;
+            inv[j][i] = s;
+        }
+    }
+    inv.iter().flatten().all(|x| x.is_finite()).then_some(inv)
 }
 
 /// `T_a W_bᵀ` summed into the `C × C` block `(a, b)` of `out` for every camera pair `a ≤ b`
@@ -880,5 +949,24 @@ mod tests {
         check::<9, 3>();
         check::<6, 3>();
         check::<3, 2>();
+    }
+
+    /// The stack inverse of a point's `V` against nalgebra's, and `None` for a matrix that is
+    /// not positive definite.
+    #[test]
+    fn spd_inverse_inverts_and_refuses_indefinite() {
+        let v = [[4.0, 1.0, 0.5], [1.0, 3.0, -0.25], [0.5, -0.25, 2.0]];
+        let inv = spd_inverse::<3>(&v).unwrap();
+        let n = nalgebra::Matrix3::from_fn(|r, c| v[r][c])
+            .try_inverse()
+            .unwrap();
+        for r in 0..3 {
+            for c in 0..3 {
+                assert!((inv[r][c] - n[(r, c)]).abs() < 1e-15, "{r} {c}");
+            }
+        }
+        assert!(spd_inverse::<2>(&[[1.0, 2.0], [2.0, 1.0]]).is_none());
+        assert!(spd_inverse::<2>(&[[0.0, 0.0], [0.0, 1.0]]).is_none());
+        assert!(spd_inverse::<2>(&[[f64::NAN, 0.0], [0.0, 1.0]]).is_none());
     }
 }
