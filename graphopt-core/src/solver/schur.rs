@@ -810,10 +810,7 @@ fn pair_products<const C: usize, const P: usize>(
         let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
         // T of the point's cameras, each C × P by columns: a column of a product is a sum
         // of `P` scaled columns, vectorized over its rows.
-        let (ts, _) = t_values[p.t_base..p.t_base + y1 * C * P].as_chunks::<C>();
-        let ts = ts
-            .chunks_exact(P)
-            .map(|t| <&[[f64; C]; P]>::try_from(t).expect("P columns"));
+        let ts = t_values[p.t_base..p.t_base + y1 * C * P].chunks_exact(C * P);
         for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
             // W_b by rows: column k of the point holds camera b's C rows at offset wb.
             let mut w = [[0.0; P]; C];
@@ -835,7 +832,7 @@ fn pair_products<const C: usize, const P: usize>(
 }
 
 /// The kernel of the Schur complement's forming: `column += T w` for a `C × P` matrix `T`
-/// stored by columns.
+/// stored by columns (`t[k * C + r]`).
 #[derive(Clone, Copy)]
 enum Kernel {
     /// Products and sums as written, in the vector width the build targets (SSE2 on x86-64).
@@ -853,7 +850,7 @@ impl Kernel {
     fn add_product<const C: usize, const P: usize>(
         self,
         column: &mut [f64],
-        t: &[[f64; C]; P],
+        t: &[f64],
         w: &[f64; P],
     ) {
         match self {
@@ -866,18 +863,14 @@ impl Kernel {
 
 /// `column += T w`, products and sums as written.
 #[inline(always)]
-fn add_product_plain<const C: usize, const P: usize>(
-    column: &mut [f64],
-    t: &[[f64; C]; P],
-    w: &[f64; P],
-) {
+fn add_product_plain<const C: usize, const P: usize>(column: &mut [f64], t: &[f64], w: &[f64; P]) {
     let mut acc = [0.0; C];
     for r in 0..C {
-        acc[r] = t[0][r] * w[0];
+        acc[r] = t[r] * w[0];
     }
     for k in 1..P {
         for r in 0..C {
-            acc[r] += t[k][r] * w[k];
+            acc[r] += t[k * C + r] * w[k];
         }
     }
     for (o, a) in column.iter_mut().zip(acc) {
@@ -891,7 +884,7 @@ fn add_product_plain<const C: usize, const P: usize>(
 fn add_product_fma<const C: usize, const P: usize>(
     simd: pulp::x86::V3,
     column: &mut [f64],
-    t: &[[f64; C]; P],
+    t: &[f64],
     w: &[f64; P],
 ) {
     use pulp::f64x4;
@@ -900,7 +893,7 @@ fn add_product_fma<const C: usize, const P: usize>(
     while r + 4 <= C {
         let mut s = quad(&column[r..]);
         for k in 0..P {
-            s = simd.mul_add_f64x4(quad(&t[k][r..]), simd.splat_f64x4(w[k]), s);
+            s = simd.mul_add_f64x4(quad(&t[k * C + r..]), simd.splat_f64x4(w[k]), s);
         }
         column[r..r + 4].copy_from_slice(&[s.0, s.1, s.2, s.3]);
         r += 4;
@@ -908,7 +901,7 @@ fn add_product_fma<const C: usize, const P: usize>(
     while r < C {
         let mut s = column[r];
         for k in 0..P {
-            s = t[k][r].mul_add(w[k], s);
+            s = t[k * C + r].mul_add(w[k], s);
         }
         column[r] = s;
         r += 1;
@@ -929,9 +922,9 @@ mod tests {
     #[test]
     fn fma_kernel_agrees_with_plain() {
         fn check<const C: usize, const P: usize>() {
-            let t: [[f64; C]; P] = std::array::from_fn(|k| {
-                std::array::from_fn(|r| (r as f64 - 3.3) * (k as f64 + 0.7))
-            });
+            let t: Vec<f64> = (0..C * P)
+                .map(|i| ((i % C) as f64 - 3.3) * ((i / C) as f64 + 0.7))
+                .collect();
             let w: [f64; P] = std::array::from_fn(|k| 1.0 / (k as f64 + 1.3));
             let mut plain: [f64; C] = std::array::from_fn(|r| r as f64 * 0.25);
             let mut fused = plain;
