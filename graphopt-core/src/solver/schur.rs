@@ -62,6 +62,13 @@ pub struct Schur {
     /// `(a_x, a_y)` in `S`'s `block_row_idx`, i.e. of its `C × C` block in `s_blocks`
     /// (`pair_base` is then left empty).
     pair_block: Vec<u32>,
+    /// The points in the order the products visit them: by their first camera (stable), so
+    /// that consecutive points add into the same blocks of `S` while those are in cache (a
+    /// file's point order is arbitrary, and on a 1,000-camera street `s_blocks` is 10 MB):
+    /// 2.0 s to 1.6 s per forming there. (Summing each block over its products instead, `S`
+    /// never leaving the stack, was 3x slower: the products then read `T` and `W` from all
+    /// over memory.)
+    product_order: Vec<u32>,
     /// The products `Σ_p T_a W_bᵀ` of each block of `S`'s upper pattern, each block a
     /// contiguous column-major `C × C` array (diagonal blocks whole), in `block_row_idx`
     /// order: a product then touches one contiguous run of memory, where `S`'s own columns
@@ -109,6 +116,7 @@ impl Schur {
             pair_base: Vec::new(),
             col_work: Vec::new(),
             pair_block: Vec::new(),
+            product_order: Vec::new(),
             s_blocks: Vec::new(),
             hcc_to_s: Vec::new(),
             s_values: Vec::new(),
@@ -266,6 +274,7 @@ impl Schur {
             }
         }
         let (points, pair_block, t_values) = (&self.points, &self.pair_block, &self.t_values);
+        let order = &self.product_order;
         let products = |(blocks, offset, out): (std::ops::Range<usize>, usize, &mut [f64])| {
             // The whole loop is inlined into the target-feature context (`vectorize`), so
             // that the AVX2 intrinsics inline too.
@@ -277,6 +286,7 @@ impl Schur {
                         pair_products::<C, P>(
                             Kernel::Fma(simd),
                             points,
+                            order,
                             pair_block,
                             t_values,
                             pattern,
@@ -291,6 +301,7 @@ impl Schur {
             pair_products::<C, P>(
                 Kernel::Plain,
                 points,
+                order,
                 pair_block,
                 t_values,
                 pattern,
@@ -546,6 +557,9 @@ impl LinearSolver for Schur {
                 }
             }
         }
+        self.product_order = (0..self.points.len() as u32).collect();
+        let first_camera = |i: &u32| self.points[*i as usize].cameras.first().map(|c| c.0);
+        self.product_order.sort_by_key(first_camera);
         self.s_blocks = match self.uniform {
             Some((c, _)) if fixed => vec![0.0; s.block_row_idx.len() * c * c],
             _ => Vec::new(),
@@ -791,6 +805,7 @@ fn spd_inverse<const P: usize>(v: &[[f64; P]; P]) -> Option<[[f64; P]; P]> {
 fn pair_products<const C: usize, const P: usize>(
     kernel: Kernel,
     points: &[Point],
+    order: &[u32],
     pair_block: &[u32],
     t_values: &[f64],
     pattern: &BlockPattern,
@@ -800,7 +815,7 @@ fn pair_products<const C: usize, const P: usize>(
     out: &mut [f64],
 ) {
     out.iter_mut().for_each(|v| *v = 0.0);
-    for p in points {
+    for p in order.iter().map(|&i| &points[i as usize]) {
         let cameras = &p.cameras;
         let y0 = cameras.partition_point(|&(a, _)| a < blocks.start);
         let y1 = cameras.partition_point(|&(a, _)| a < blocks.end);
