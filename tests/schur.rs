@@ -316,3 +316,49 @@ fn schur_step_does_not_depend_on_thread_count() {
         );
     }
 }
+
+/// A reduced system whose factor would exceed `factor_limit` is solved iteratively (PCG on
+/// `S`, block-Jacobi), the switch and its reason in the details, with the direct solver's step
+/// to the conjugate gradients' tolerance; under the limit the direct solver stays.
+#[test]
+fn schur_switches_to_conjugate_gradients_above_the_factor_limit() {
+    use graphopt::types::sim::ba::{simulate, BaConfig, BaLayout};
+    let problem = || {
+        simulate(
+            &BaConfig {
+                layout: BaLayout::Street,
+                num_cameras: 10,
+                num_points: 300,
+                ..Default::default()
+            },
+            9,
+        )
+        .problem
+        .graph
+    };
+    let mut g = problem();
+    let direct = solve_with(&mut g, Box::new(Schur::default()), 1e-3);
+    let mut limited = Schur::default();
+    limited.factor_limit = 100;
+    let mut sys = System::new(&g, Box::new(limited)).unwrap();
+    sys.build(&mut g);
+    sys.set_lambda(1e-3);
+    let mut dx = vec![0.0; sys.dim()];
+    sys.solve(&mut dx).unwrap();
+    let details = sys.solver().details();
+    assert!(
+        details.contains("iterative: the factor would hold") && details.contains("pcg"),
+        "{details}"
+    );
+    let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let err = direct
+        .iter()
+        .zip(&dx)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    // (BA camera systems are ill-conditioned: a relative residual of 1e-6 leaves the step
+    // within a few 1e-3.)
+    assert!(err <= 1e-2 * scale, "{err} against {scale}");
+    // The default limit keeps the direct solver.
+    let sys = System::new(&g, Box::new(Schur::default())).unwrap();
+    assert!(!sys.solver().details().contains("iterative"));
+}

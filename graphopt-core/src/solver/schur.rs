@@ -51,6 +51,16 @@ struct Point {
 pub struct Schur {
     inner_kind: SchurInner,
     inner: Box<dyn LinearSolver>,
+    /// Largest factor of the reduced system the sparse Cholesky inner solver may build, in
+    /// stored entries of `L` (default [`Schur::DEFAULT_FACTOR_LIMIT`]). Above it, `analyze`
+    /// switches the inner solver to preconditioned conjugate gradients on the formed `S`
+    /// (Ceres' `ITERATIVE_SCHUR` with its `SCHUR_JACOBI` preconditioner: the block diagonal of
+    /// `S`), whose memory is that of `S` itself, and says why in the details.
+    pub factor_limit: usize,
+    /// Why the inner solver was switched to conjugate gradients, if it was.
+    switched: Option<String>,
+    /// The precision the direct inner solver is built with.
+    precision: super::Precision,
     h: BlockPattern,
     s: BlockPattern,
     points: Vec<Point>,
@@ -110,6 +120,9 @@ impl Schur {
         Self {
             inner_kind: inner,
             inner: kind.build_with(precision),
+            factor_limit: Self::DEFAULT_FACTOR_LIMIT,
+            switched: None,
+            precision,
             h: BlockPattern::default(),
             s: BlockPattern::default(),
             points: Vec::new(),
@@ -127,6 +140,10 @@ impl Schur {
             uniform: None,
         }
     }
+
+    /// The default [`Schur::factor_limit`]: 250 M entries of `L`, 2 GB in `f64` (a reduced
+    /// system of 22,000 dense unknowns, e.g. 2,500 cameras that all see each other).
+    pub const DEFAULT_FACTOR_LIMIT: usize = 250_000_000;
 
     /// The pattern of the reduced camera system (after `analyze`).
     pub fn reduced_pattern(&self) -> &BlockPattern {
@@ -469,9 +486,13 @@ impl LinearSolver for Schur {
 
     fn details(&self) -> String {
         format!(
-            "{} marginalized blocks eliminated; reduced system of {} unknowns: {} {}",
+            "{} marginalized blocks eliminated; reduced system of {} unknowns: {}{} {}",
             self.points.len(),
             self.s.dim(),
+            self.switched
+                .as_ref()
+                .map(|why| format!("({why}) "))
+                .unwrap_or_default(),
             self.inner.name(),
             self.inner.details()
         )
@@ -584,6 +605,29 @@ impl LinearSolver for Schur {
         self.s_values = vec![0.0; s.nnz()];
         self.v_inv = vec![0.0; self.points.iter().map(|p| p.dim * p.dim).sum()];
         self.t_values = vec![0.0; t_len];
+        self.switched = None;
+        if self.inner_kind == SchurInner::Cholesky {
+            // Only a reduced system that could exceed the limit even dense is measured: the
+            // exact size of its factor under the block AMD order the Cholesky would use.
+            let n = s.dim() as f64;
+            if n * (n + 1.0) / 2.0 > self.factor_limit as f64 {
+                let order = super::ordering::amd_order(&s)?;
+                let cost = super::ordering::factor_cost(&s, &order)?;
+                if cost.nnz > self.factor_limit as f64 {
+                    self.switched = Some(format!(
+                        "iterative: the factor would hold {:.3e} entries, more than the limit of {:.3e}",
+                        cost.nnz, self.factor_limit as f64
+                    ));
+                }
+            }
+            let is_pcg = self.inner.name() == "pcg";
+            if self.switched.is_some() && !is_pcg {
+                self.inner = SolverKind::Pcg.build();
+            } else if self.switched.is_none() && is_pcg {
+                // A previous, larger topology switched it: back to the direct solver.
+                self.inner = SolverKind::Cholesky.build_with(self.precision);
+            }
+        }
         self.inner.analyze(&s)?;
         self.s = s;
         self.factored = false;
