@@ -43,6 +43,8 @@
 //! system (they anchor the gauge); a vertex enters the system with its first edge, so a pose
 //! may be added before its measurements.
 
+mod front;
+
 use std::time::Instant;
 
 use crate::edge::Edge;
@@ -121,9 +123,8 @@ struct EdgeRef {
 struct Column {
     /// Row vertices of the off-diagonal blocks; sorted by position when the column was made
     /// (so the first is the elimination-tree parent).
+    /// Their blocks follow the diagonal block in the panel, consecutively, in this order.
     rows: Vec<u32>,
-    /// First row of each off-diagonal block in the panel.
-    offs: Vec<u32>,
     /// Rows of the panel: the vertex's dimension plus those of its row blocks.
     m: usize,
     /// `m × d`, column-major: the diagonal block (lower triangle), then the row blocks.
@@ -131,8 +132,8 @@ struct Column {
     /// The forward-substituted right-hand side, `d` entries.
     y: Vec<f64>,
     /// The update matrix: what eliminating this column's subtree adds to the rows' part of
-    /// the system, its lower triangle packed by columns (`s(s+1)/2` entries, `s = m − d`),
-    /// rows as in `rows`.
+    /// the system, `s × s` column-major (`s = m − d`; only the lower triangle is meaningful,
+    /// full storage being what the blocked kernels of [`front`] work on), rows as in `rows`.
     update: Vec<f64>,
     /// Its right-hand side, `m − d` entries.
     u: Vec<f64>,
@@ -218,6 +219,8 @@ pub struct Incremental {
     edge_mark: Vec<Vec<u32>>,
     /// Scratch of the numeric factorization: each row vertex's offset in the current panel.
     rowmap: Vec<u32>,
+    /// Scratch of the back-substitution: the row blocks' `Δ` of one column.
+    gather: Vec<f64>,
     /// `Σ m²` over the frontal matrices of the last refactorization.
     last_front_entries: usize,
 }
@@ -278,6 +281,7 @@ impl Incremental {
             local: Vec::new(),
             edge_mark: Vec::new(),
             rowmap: Vec::new(),
+            gather: Vec::new(),
             last_front_entries: 0,
         }
     }
@@ -797,19 +801,17 @@ impl Incremental {
                 m += self.dim[a];
             }
             let ds = m;
-            let mut top_offs = Vec::with_capacity(top_rows.len());
             for &v in &top_rows {
-                top_offs.push(m);
                 rowmap[v as usize] = m as u32;
                 m += self.dim[v as usize];
             }
             // The frontal matrix: its first `ds` columns (`m × ds`, column-major, becoming the
-            // panels of `L`), its trailing `s × s` part as a packed lower triangle (becoming the
-            // update matrix in place), and its right-hand side.
+            // panels of `L`), its trailing `s × s` part (column-major, lower triangle; becoming
+            // the update matrix in place), and its right-hand side.
             let s = m - ds;
             self.last_front_entries += m * m;
             let mut front = vec![0.0; m * ds];
-            let mut update = vec![0.0; s * (s + 1) / 2];
+            let mut update = vec![0.0; s * s];
             let mut rhs = vec![0.0; m];
             // H: the cached local systems of the edges at each member, into its columns.
             for (mi, &a) in members.iter().enumerate() {
@@ -868,9 +870,9 @@ impl Incremental {
                 } else {
                     &self.cols[c as usize]
                 };
-                // The child's scalar rows in the front. U's lower triangle is stored packed,
-                // in the child's row order; an entry that lands above the front's diagonal
-                // (an orphan's rows keep their old order) is added transposed.
+                // The child's scalar rows in the front. U's lower triangle is in the child's row
+                // order; an entry that lands above the front's diagonal (an orphan's rows keep
+                // their old order) is added transposed.
                 smap.clear();
                 for &rb in &col.rows {
                     let t = rowmap[rb as usize] as usize;
@@ -881,16 +883,13 @@ impl Incremental {
                 }
                 let sc = smap.len();
                 let monotone = smap.windows(2).all(|w| w[0] < w[1]);
-                let mut p = 0;
                 for jj in 0..sc {
                     let tc = smap[jj];
-                    let seg = &col.update[p..p + sc - jj];
-                    p += sc - jj;
+                    let seg = &col.update[jj * sc + jj..(jj + 1) * sc];
                     let rows_j = &smap[jj..];
                     if monotone && tc >= ds {
-                        // Packed column `tc − ds` of the trailing part, from its diagonal.
-                        let base = packed_start(s, tc - ds) - (tc - ds);
-                        let dst = &mut update[base..];
+                        // Column `tc − ds` of the trailing part.
+                        let dst = &mut update[(tc - ds) * s..(tc - ds + 1) * s];
                         for (&tr, &v) in rows_j.iter().zip(seg) {
                             dst[tr - ds] += v;
                         }
@@ -905,7 +904,7 @@ impl Incremental {
                             if c < ds {
                                 front[c * m + r] += v;
                             } else {
-                                update[packed_start(s, c - ds) + r - c] += v;
+                                update[(c - ds) * s + r - ds] += v;
                             }
                         }
                     }
@@ -918,36 +917,27 @@ impl Incremental {
                 rowmap[v as usize] = NONE;
             }
             let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
-            if let Err(c) = panel_llt(&mut front, m, ds, epsilon) {
+            // The panel becomes `L`'s columns, the trailing part `F_rr − L_r L_rᵀ` (the update
+            // matrix).
+            if let Err(c) = front::eliminate(&mut front, m, ds, &mut update, epsilon) {
                 self.rowmap = rowmap;
                 let mi = member_off.partition_point(|&o| o <= c) - 1;
                 return Err(SolverError::NotPositiveDefinite {
                     column: Some(members[mi]),
                 });
             }
+            // Forward substitution by columns (contiguous in the panel; by rows it would stride
+            // over the whole front): `y = L₁₁⁻¹ f₁` in the first `ds` entries, and the update
+            // matrix's right-hand side `u = f_r − L_r y` in the rest.
             for c in 0..ds {
-                let mut v = rhs[c];
-                for t in 0..c {
-                    v -= front[t * m + c] * rhs[t];
+                let col = &front[c * m..(c + 1) * m];
+                let yc = rhs[c] / col[c];
+                rhs[c] = yc;
+                for (x, &l) in rhs[c + 1..].iter_mut().zip(&col[c + 1..]) {
+                    *x -= l * yc;
                 }
-                rhs[c] = v / front[c * m + c];
             }
-            // The update matrix U = F_rr − L_r L_rᵀ (its lower triangle) and its right-hand
-            // side u = f_r − L_r y.
-            let mut u = vec![0.0; s];
-            for (i, ui) in u.iter_mut().enumerate() {
-                let mut acc = rhs[ds + i];
-                for t in 0..ds {
-                    acc -= front[t * m + ds + i] * rhs[t];
-                }
-                *ui = acc;
-            }
-            match ds {
-                2 => update_lower::<2>(&front, m, s, &mut update),
-                3 => update_lower::<3>(&front, m, s, &mut update),
-                6 => update_lower::<6>(&front, m, s, &mut update),
-                _ => update_lower_dyn(&front, m, ds, s, &mut update),
-            }
+            let u = rhs[ds..].to_vec();
             // One column per member: its rows are the later members and the run's rows.
             let last = members.len() - 1;
             let (mut update, mut u) = (Some(update), Some(u));
@@ -955,11 +945,6 @@ impl Incremental {
                 let (da, o) = (self.dim[a], member_off[mi]);
                 let mut rows: Vec<u32> = members[mi + 1..].iter().map(|&v| v as u32).collect();
                 rows.extend_from_slice(&top_rows);
-                let offs: Vec<u32> = member_off[mi + 1..]
-                    .iter()
-                    .chain(&top_offs)
-                    .map(|&x| (x - o) as u32)
-                    .collect();
                 let mi_m = m - o;
                 let mut panel = Vec::with_capacity(mi_m * da);
                 for c in 0..da {
@@ -971,7 +956,6 @@ impl Incremental {
                 let top = mi == last;
                 new_cols.push(Column {
                     rows,
-                    offs,
                     m: mi_m,
                     panel,
                     y: rhs[o..o + da].to_vec(),
@@ -1068,6 +1052,14 @@ impl Incremental {
         let d = self.dim[v];
         let col = &self.cols[v];
         let m = col.m;
+        // The row blocks' Δ, gathered in panel order (the row blocks are consecutive from row
+        // `d`), so each column's sum is one contiguous dot product.
+        let mut xr = std::mem::take(&mut self.gather);
+        xr.clear();
+        for &r in &col.rows {
+            xr.extend_from_slice(&self.delta[self.doff[r as usize]..][..self.dim[r as usize]]);
+        }
+        debug_assert_eq!(xr.len(), m - d);
         let mut x = [0.0f64; 16];
         let mut heap;
         let x: &mut [f64] = if d <= 16 {
@@ -1076,19 +1068,10 @@ impl Incremental {
             heap = vec![0.0; d];
             &mut heap
         };
-        x.copy_from_slice(&col.y);
-        for (bj, &r) in col.rows.iter().enumerate() {
-            let (o, dr) = (col.offs[bj] as usize, self.dim[r as usize]);
-            let dr_delta = &self.delta[self.doff[r as usize]..][..dr];
-            for (c, xc) in x.iter_mut().enumerate() {
-                let l = &col.panel[c * m + o..][..dr];
-                let mut acc = 0.0;
-                for (&a, &b) in l.iter().zip(dr_delta) {
-                    acc += a * b;
-                }
-                *xc -= acc;
-            }
+        for (c, xc) in x.iter_mut().enumerate() {
+            *xc = col.y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
         }
+        self.gather = xr;
         for c in (0..d).rev() {
             let mut s = x[c];
             for i in c + 1..d {
@@ -1160,81 +1143,21 @@ pub enum IncrementalError {
     },
 }
 
-/// Cholesky of the leading `d × d` block of an `m × d` column-major panel and the solve of
-/// the rows below it (`L_r = A_r L⁻ᵀ`), together, right-looking: each step scales one column
-/// and subtracts it from the later ones, contiguous over rows. Returns the local column of a
-/// pivot at or below `epsilon` (or not finite).
-fn panel_llt(panel: &mut [f64], m: usize, d: usize, epsilon: f64) -> Result<(), usize> {
-    for c in 0..d {
-        let v = panel[c * m + c];
-        // NaN fails `v > epsilon` too.
-        if v.is_nan() || v <= epsilon || v.is_infinite() {
-            return Err(c);
-        }
-        let p = v.sqrt();
-        let (left, right) = panel.split_at_mut((c + 1) * m);
-        let col = &mut left[c * m + c..];
-        col[0] = p;
-        let inv = 1.0 / p;
-        for x in &mut col[1..] {
-            *x *= inv;
-        }
-        let col = &*col;
-        for j in c + 1..d {
-            let ljc = col[j - c];
-            if ljc == 0.0 {
-                continue;
-            }
-            let dst = &mut right[(j - c - 1) * m + j..(j - c) * m];
-            for (x, &l) in dst.iter_mut().zip(&col[j - c..]) {
-                *x -= l * ljc;
-            }
+/// `Σ aᵢ bᵢ` with four independent partial sums, so the loop vectorizes (a single running sum
+/// is a chain of dependent additions the compiler may not reorder).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
         }
     }
-    Ok(())
-}
-
-/// Start of packed column `j` of the lower triangle of an `s × s` matrix.
-#[inline]
-fn packed_start(s: usize, j: usize) -> usize {
-    j * (2 * s - j + 1) / 2
-}
-
-/// `U ← U − L_r L_rᵀ` on the packed lower triangle `update` (`s = m − D`), `L_r` the rows
-/// below the diagonal block of the `m × D` panel: fixed `D`, so the `D` products of each entry
-/// unroll and the loop over rows vectorizes.
-fn update_lower<const D: usize>(panel: &[f64], m: usize, s: usize, update: &mut [f64]) {
-    let mut start = 0;
-    for j in 0..s {
-        let mut lj = [0.0; D];
-        for (t, l) in lj.iter_mut().enumerate() {
-            *l = panel[t * m + D + j];
-        }
-        let cols: [&[f64]; D] = std::array::from_fn(|t| &panel[t * m + D + j..t * m + m]);
-        let out = &mut update[start..start + s - j];
-        start += s - j;
-        for (i, x) in out.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for t in 0..D {
-                acc += cols[t][i] * lj[t];
-            }
-            *x -= acc;
-        }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
     }
-}
-
-/// [`update_lower`] for any number `d` of factored columns.
-fn update_lower_dyn(panel: &[f64], m: usize, d: usize, s: usize, update: &mut [f64]) {
-    let mut start = 0;
-    for j in 0..s {
-        let out = &mut update[start..start + s - j];
-        start += s - j;
-        for t in 0..d {
-            let l = &panel[t * m + d + j..t * m + m];
-            let ljt = l[0];
-            for (x, &li) in out.iter_mut().zip(l) {
-                *x -= li * ljt;
-            }
-        }
-    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }

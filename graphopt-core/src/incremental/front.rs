@@ -1,0 +1,347 @@
+//! Dense kernels of one frontal matrix: the partial Cholesky that eliminates a supernode.
+//!
+//! A front of `m` rows eliminates its first `d` columns: `F₁₁ = L₁₁ L₁₁ᵀ`, `L₂₁ = F₂₁ L₁₁⁻ᵀ`,
+//! and the update matrix `U = F₂₂ − L₂₁ L₂₁ᵀ` (`s = m − d` rows) goes to the parent. Near the
+//! leaves `d` is one vertex (2, 3 or 6 columns) and `s` a few blocks: there plain loops with the
+//! dimension fixed at compile time are fastest (no call set-up, the products unroll). At the top
+//! of the tree of a closure-dense graph the fronts have hundreds of rows and `d` is a long chain
+//! of vertices, and the `O(d² m + d s²)` work is the whole update's cost: there the kernels
+//! are faer's blocked ones (cache-blocked, register-tiled `gemm`-class), which run several
+//! times faster than the loops once the blocks are a few dozen wide. The cut-offs below are
+//! measured (see the README's "Incremental" section).
+//!
+//! Storage: the panel (`m × d`) and the update matrix (`s × s`) are separate column-major
+//! arrays; only their lower triangles are meaningful (the upper parts may hold anything).
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch, LltError};
+use faer::linalg::matmul::triangular::{matmul, BlockStructure};
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Accum, MatMut, MatRef, Par};
+
+/// Panels with at least this many columns are factored by faer (blocked Cholesky of `F₁₁`,
+/// blocked triangular solve of `F₂₁`); narrower ones by [`panel_llt`].
+pub(crate) const BLOCKED_PANEL_COLUMNS: usize = 24;
+
+/// The update `U − L₂₁ L₂₁ᵀ` goes through faer's blocked triangular product when `L₂₁` has at
+/// least this many columns and `U` at least [`BLOCKED_UPDATE_ROWS`] rows.
+pub(crate) const BLOCKED_UPDATE_COLUMNS: usize = 8;
+/// See [`BLOCKED_UPDATE_COLUMNS`].
+pub(crate) const BLOCKED_UPDATE_ROWS: usize = 32;
+
+/// Eliminates the first `d` columns of the front: on return `panel` (`m × d`) holds `L₁₁` and
+/// `L₂₁`, and `update` (`s × s`, `s = m − d`, lower triangle) has had `L₂₁ L₂₁ᵀ` subtracted.
+/// Returns the local column of the first pivot at or below `epsilon` (or not finite); the
+/// front is then garbage.
+pub(crate) fn eliminate(
+    panel: &mut [f64],
+    m: usize,
+    d: usize,
+    update: &mut [f64],
+    epsilon: f64,
+) -> Result<(), usize> {
+    let s = m - d;
+    debug_assert_eq!(panel.len(), m * d);
+    debug_assert_eq!(update.len(), s * s);
+    if d >= BLOCKED_PANEL_COLUMNS {
+        panel_llt_blocked(panel, m, d, epsilon)?;
+    } else {
+        panel_llt(panel, m, d, epsilon)?;
+    }
+    if s == 0 {
+        return Ok(());
+    }
+    if d >= BLOCKED_UPDATE_COLUMNS && s >= BLOCKED_UPDATE_ROWS {
+        update_lower_blocked(panel, m, d, update);
+    } else {
+        match d {
+            2 => update_lower::<2>(panel, m, s, update),
+            3 => update_lower::<3>(panel, m, s, update),
+            6 => update_lower::<6>(panel, m, s, update),
+            _ => update_lower_dyn(panel, m, d, s, update),
+        }
+    }
+    Ok(())
+}
+
+/// Whether a pivot (a diagonal entry before its square root) is acceptable. NaN fails too.
+#[inline]
+fn pivot_ok(v: f64, epsilon: f64) -> bool {
+    v > epsilon && v.is_finite()
+}
+
+/// Cholesky of the leading `d × d` block of an `m × d` column-major panel and the solve of
+/// the rows below it (`L₂₁ = F₂₁ L₁₁⁻ᵀ`), together, right-looking: each step scales one column
+/// and subtracts it from the later ones, contiguous over rows.
+pub(crate) fn panel_llt(panel: &mut [f64], m: usize, d: usize, epsilon: f64) -> Result<(), usize> {
+    for c in 0..d {
+        let v = panel[c * m + c];
+        if !pivot_ok(v, epsilon) {
+            return Err(c);
+        }
+        let p = v.sqrt();
+        let (left, right) = panel.split_at_mut((c + 1) * m);
+        let col = &mut left[c * m + c..];
+        col[0] = p;
+        let inv = 1.0 / p;
+        for x in &mut col[1..] {
+            *x *= inv;
+        }
+        let col = &*col;
+        for j in c + 1..d {
+            let ljc = col[j - c];
+            if ljc == 0.0 {
+                continue;
+            }
+            let dst = &mut right[(j - c - 1) * m + j..(j - c) * m];
+            for (x, &l) in dst.iter_mut().zip(&col[j - c..]) {
+                *x -= l * ljc;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// [`panel_llt`] by faer's blocked kernels: Cholesky of `F₁₁` in place, then `L₂₁ᵀ = L₁₁⁻¹ F₂₁ᵀ`.
+/// The pivots are checked on the factor's diagonal (`L_cc²` is the pivot the unblocked
+/// elimination would have met at column `c`).
+pub(crate) fn panel_llt_blocked(
+    panel: &mut [f64],
+    m: usize,
+    d: usize,
+    epsilon: f64,
+) -> Result<(), usize> {
+    let a = MatMut::from_column_major_slice_mut(panel, m, d);
+    let (mut l11, l21) = a.split_at_row_mut(d);
+    let mut buf = MemBuffer::new(cholesky_in_place_scratch::<f64>(
+        d,
+        Par::Seq,
+        Default::default(),
+    ));
+    let factored = cholesky_in_place(
+        l11.rb_mut(),
+        Default::default(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    );
+    // faer stops at a non-positive pivot (the columns after it are not factored); the
+    // tolerance is ours, checked in column order up to there.
+    let done = match factored {
+        Ok(_) => d,
+        Err(LltError::NonPositivePivot { index }) => index,
+    };
+    if let Some(c) = (0..done).find(|&c| {
+        let l = l11[(c, c)];
+        !pivot_ok(l * l, epsilon)
+    }) {
+        return Err(c);
+    }
+    if done < d {
+        return Err(done);
+    }
+    solve_lower_triangular_in_place(l11.rb(), l21.transpose_mut(), Par::Seq);
+    Ok(())
+}
+
+/// `U ← U − L₂₁ L₂₁ᵀ` on the lower triangle of the `s × s` column-major `update`, `L₂₁` the
+/// rows below the diagonal block of the `m × D` panel: fixed `D`, so the `D` products of each
+/// entry unroll and the loop over rows vectorizes.
+pub(crate) fn update_lower<const D: usize>(panel: &[f64], m: usize, s: usize, update: &mut [f64]) {
+    for j in 0..s {
+        let mut lj = [0.0; D];
+        for (t, l) in lj.iter_mut().enumerate() {
+            *l = panel[t * m + D + j];
+        }
+        let cols: [&[f64]; D] = std::array::from_fn(|t| &panel[t * m + D + j..t * m + m]);
+        let out = &mut update[j * s + j..(j + 1) * s];
+        for (i, x) in out.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for t in 0..D {
+                acc += cols[t][i] * lj[t];
+            }
+            *x -= acc;
+        }
+    }
+}
+
+/// [`update_lower`] for any number `d` of factored columns.
+pub(crate) fn update_lower_dyn(panel: &[f64], m: usize, d: usize, s: usize, update: &mut [f64]) {
+    for j in 0..s {
+        let out = &mut update[j * s + j..(j + 1) * s];
+        for t in 0..d {
+            let l = &panel[t * m + d + j..t * m + m];
+            let ljt = l[0];
+            for (x, &li) in out.iter_mut().zip(l) {
+                *x -= li * ljt;
+            }
+        }
+    }
+}
+
+/// [`update_lower`] by faer's blocked triangular product (only the lower triangle of `U` is
+/// computed: half the work of a full product).
+pub(crate) fn update_lower_blocked(panel: &[f64], m: usize, d: usize, update: &mut [f64]) {
+    let s = m - d;
+    let l21 = MatRef::from_column_major_slice(panel, m, d).subrows(d, s);
+    let u = MatMut::from_column_major_slice_mut(update, s, s);
+    matmul(
+        u,
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        l21,
+        BlockStructure::Rectangular,
+        l21.transpose(),
+        BlockStructure::Rectangular,
+        -1.0,
+        Par::Seq,
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic pseudo-random stream in [-1, 1).
+    fn rng(seed: u64) -> impl FnMut() -> f64 {
+        let mut x = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// A random SPD front `B Bᵀ + m I` (`m × m`): its first `d` columns as the panel, its
+    /// trailing block as the update matrix (full, column-major).
+    fn random_front(m: usize, d: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut r = rng(seed);
+        let k = m + 3;
+        let b: Vec<f64> = (0..m * k).map(|_| r()).collect();
+        let f = |i: usize, j: usize| {
+            let mut v: f64 = (0..k).map(|t| b[i * k + t] * b[j * k + t]).sum();
+            if i == j {
+                v += m as f64;
+            }
+            v
+        };
+        // The upper triangles are NaN: a kernel that reads them fails the comparisons.
+        let g = |i: usize, j: usize| if i < j { f64::NAN } else { f(i, j) };
+        let s = m - d;
+        let panel = (0..m * d).map(|x| g(x % m, x / m)).collect();
+        let update = (0..s * s).map(|x| g(d + x % s, d + x / s)).collect();
+        (panel, update)
+    }
+
+    fn max_lower_diff(a: &[f64], b: &[f64], rows: usize, cols: usize) -> f64 {
+        let mut big = 0.0f64;
+        for j in 0..cols {
+            for i in j..rows {
+                big = big.max((a[j * rows + i] - b[j * rows + i]).abs());
+            }
+        }
+        big
+    }
+
+    /// Every kernel path against the plain loops, on fronts small and large, with panels below
+    /// and above each cut-off.
+    #[test]
+    fn blocked_and_unblocked_fronts_agree() {
+        for (m, d) in [
+            (40, 2),
+            (50, 3),
+            (70, 6),
+            (90, 8),
+            (64, 12),
+            (300, 24),
+            (260, 96),
+            (500, 420),
+            (130, 130),
+        ] {
+            let (p0, u0) = random_front(m, d, (m * 31 + d) as u64);
+            let s = m - d;
+            let (mut pa, mut ua) = (p0.clone(), u0.clone());
+            panel_llt(&mut pa, m, d, 1e-12).unwrap();
+            update_lower_dyn(&pa, m, d, s, &mut ua);
+            let (mut pb, mut ub) = (p0.clone(), u0.clone());
+            panel_llt_blocked(&mut pb, m, d, 1e-12).unwrap();
+            update_lower_blocked(&pb, m, d, &mut ub);
+            let (mut pc, mut uc) = (p0, u0);
+            eliminate(&mut pc, m, d, &mut uc, 1e-12).unwrap();
+            let scale = m as f64;
+            assert!(
+                max_lower_diff(&pa, &pb, m, d) < 1e-10 * scale,
+                "panel {m}x{d}"
+            );
+            assert!(
+                max_lower_diff(&ua, &ub, s, s) < 1e-10 * scale,
+                "update {m}x{d}"
+            );
+            assert!(
+                max_lower_diff(&pa, &pc, m, d) < 1e-10 * scale,
+                "panel {m}x{d}"
+            );
+            assert!(
+                max_lower_diff(&ua, &uc, s, s) < 1e-10 * scale,
+                "update {m}x{d}"
+            );
+            // And the result is the factor: L₁₁ L₁₁ᵀ reproduces the input block.
+            let (p0, _) = random_front(m, d, (m * 31 + d) as u64);
+            for j in 0..d.min(10) {
+                for i in j..m {
+                    let v: f64 = (0..=j).map(|t| pb[t * m + i] * pb[t * m + j]).sum();
+                    assert!(
+                        (v - p0[j * m + i]).abs() < 1e-9 * scale,
+                        "{m}x{d} ({i},{j})"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The fixed-width loops against the general one.
+    #[test]
+    fn fixed_width_updates_match_the_general_loop() {
+        for d in [2, 3, 6] {
+            let m = 37 + d;
+            let s = m - d;
+            let (mut p, u0) = random_front(m, d, d as u64);
+            panel_llt(&mut p, m, d, 1e-12).unwrap();
+            let mut ua = u0.clone();
+            update_lower_dyn(&p, m, d, s, &mut ua);
+            let mut ub = u0;
+            match d {
+                2 => update_lower::<2>(&p, m, s, &mut ub),
+                3 => update_lower::<3>(&p, m, s, &mut ub),
+                _ => update_lower::<6>(&p, m, s, &mut ub),
+            }
+            assert!(max_lower_diff(&ua, &ub, s, s) < 1e-12 * m as f64);
+        }
+    }
+
+    /// An indefinite block is reported at the same column by both panel kernels.
+    #[test]
+    fn both_panel_kernels_report_the_first_bad_pivot() {
+        for (m, d, bad) in [(60, 30, 17), (60, 10, 4), (200, 150, 149), (40, 40, 0)] {
+            let (mut p, _) = random_front(m, d, 7);
+            // Make column `bad` a combination of the earlier ones minus a bit: its pivot goes
+            // negative once those are eliminated.
+            for i in 0..m {
+                p[bad * m + i] = if bad > 0 { p[(bad - 1) * m + i] } else { 0.0 };
+            }
+            for j in 0..d {
+                let v = if bad > 0 { p[j * m + bad - 1] } else { 0.0 };
+                p[j * m + bad] = v;
+            }
+            p[bad * m + bad] -= 1.0;
+            let mut pa = p.clone();
+            let mut pb = p;
+            assert_eq!(panel_llt(&mut pa, m, d, 1e-12), Err(bad), "{m}x{d}");
+            assert_eq!(panel_llt_blocked(&mut pb, m, d, 1e-12), Err(bad), "{m}x{d}");
+        }
+    }
+}
