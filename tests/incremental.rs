@@ -264,8 +264,16 @@ fn check_gauss_newton_steps(graph: Graph, tolerance: f64) -> usize {
 /// Replays `graph` without relinearization and without the wildfire cut-off: every
 /// linearization point stays the initial estimate, so each update's estimate must be one
 /// Gauss-Newton step from the initial estimate of the revealed part, although only the
-/// affected columns are refactored (orphaned subtrees enter through their update matrices).
-fn check_partial_refactorization(graph: Graph, tolerance: f64) -> usize {
+/// affected columns are refactored (orphaned subtrees enter through their update matrices)
+/// or the factor is updated in place by the new rows. `refactor_every`: `None` leaves the
+/// choice to the optimizer (in place whenever it can); `Some(p)` forbids in-place updates at
+/// every `p`-th update, so that refactorizations meet the columns and stale update matrices
+/// that in-place updates left.
+fn check_partial_refactorization(
+    graph: Graph,
+    tolerance: f64,
+    refactor_every: Option<usize>,
+) -> usize {
     let n = graph.num_vertices();
     let initial = prefix(&graph, n);
     let options = IncrementalOptions {
@@ -275,12 +283,18 @@ fn check_partial_refactorization(graph: Graph, tolerance: f64) -> usize {
     };
     let mut inc = Incremental::holding_back(graph, options);
     let (mut partial, mut affected) = (0, 0);
+    let (mut in_place, mut refactored, mut refreshed, mut split) = (0, 0, 0, 0);
     for k in 0..n {
         inc.reveal(inc.graph().any_vertex(k).unwrap());
+        inc.options.row_updates = refactor_every.is_none_or(|p| k % p != 0);
         let stats = inc.update().unwrap();
         if stats.affected == 0 {
             continue;
         }
+        in_place += stats.in_place as usize;
+        refactored += !stats.in_place as usize;
+        refreshed += stats.refreshed;
+        split += stats.split;
         let mut reference = prefix(&initial, k + 1);
         let mut gn = Optimizer::new(Options {
             algorithm: AlgorithmKind::GaussNewton,
@@ -305,22 +319,34 @@ fn check_partial_refactorization(graph: Graph, tolerance: f64) -> usize {
         partial > n / 2,
         "only {partial} of {n} updates were partial"
     );
+    // Both ways of updating the factor were exercised as intended.
+    assert!(in_place > n / 2, "only {in_place} of {n} updates in place");
+    if refactor_every.is_some() {
+        assert!(
+            refactored > n / 10 && refreshed > 0 && split > 0,
+            "{refactored} refactorizations, {refreshed} stale update matrices recomputed, \
+             {split} supernodes split"
+        );
+    }
     affected
 }
 
 #[test]
 fn without_relinearization_each_update_solves_the_whole_linear_system_2d() {
-    check_partial_refactorization(world2d(150, 17), 1e-8);
+    check_partial_refactorization(world2d(150, 17), 1e-8, None);
+    check_partial_refactorization(world2d(150, 17), 1e-8, Some(3));
 }
 
 #[test]
 fn without_relinearization_each_update_solves_the_whole_linear_system_3d() {
-    check_partial_refactorization(world3d(6, 12, 23), 1e-8);
+    check_partial_refactorization(world3d(6, 12, 23), 1e-8, None);
+    check_partial_refactorization(world3d(6, 12, 23), 1e-8, Some(4));
 }
 
 #[test]
 fn without_relinearization_each_update_solves_the_whole_linear_system_landmarks() {
-    check_partial_refactorization(landmark_world(60, 5), 1e-8);
+    check_partial_refactorization(landmark_world(60, 5), 1e-8, None);
+    check_partial_refactorization(landmark_world(60, 5), 1e-8, Some(3));
 }
 
 /// A 2D pose graph with landmarks: a loop of poses, landmarks on a grid seen within a radius.

@@ -44,6 +44,7 @@
 //! may be added before its measurements.
 
 mod front;
+mod rows;
 
 use std::time::Instant;
 
@@ -73,6 +74,11 @@ pub struct IncrementalOptions {
     /// When the factor holds more than this many times the entries of a fresh ordering's, the
     /// next update reorders and refactors everything.
     pub max_fill_ratio: f64,
+    /// When an update only adds edges (nothing relinearized), each with at most one vertex
+    /// already in the system, update the factor in place by the edges' rows (see the
+    /// module documentation: no reordering, the next refactorization reorders) instead of
+    /// refactoring the affected part (iSAM2's scheme, which `false` keeps to).
+    pub row_updates: bool,
 }
 
 impl Default for IncrementalOptions {
@@ -83,6 +89,7 @@ impl Default for IncrementalOptions {
             wildfire_threshold: 0.001,
             fill_check_interval: 500,
             max_fill_ratio: 2.0,
+            row_updates: true,
         }
     }
 }
@@ -108,6 +115,15 @@ pub struct UpdateStats {
     pub factor_entries: usize,
     /// Entries of the frontal matrices of the refactored supernodes (`Σ m²`): the dense work.
     pub front_entries: usize,
+    /// Supernodes the affected set entered above their bottom: their unaffected lower part
+    /// kept its columns and got its update matrix from them (see [`Incremental::update`]).
+    pub split: usize,
+    /// Whether the factor was updated in place by the new edges' rows instead of refactored
+    /// (see the module documentation); `affected` counts the columns changed and new then.
+    pub in_place: bool,
+    /// Cached update matrices that in-place updates had left stale and this update needed
+    /// (recomputed from the columns below them).
+    pub refreshed: usize,
     /// Wall time of the update, in seconds.
     pub seconds: f64,
 }
@@ -140,6 +156,9 @@ struct Column {
     /// Whether this column tops its supernode (the only one of the run that caches its update
     /// matrix; the others are refactored with it).
     top: bool,
+    /// Whether a row update (see [`rows`]) changed the columns below this top since its update
+    /// matrix was computed: `update` and `u` are empty then, recomputed when needed.
+    stale: bool,
 }
 
 /// An incremental optimizer (iSAM2-class): see the [module documentation](self).
@@ -223,6 +242,10 @@ pub struct Incremental {
     gather: Vec<f64>,
     /// `Σ m²` over the frontal matrices of the last refactorization.
     last_front_entries: usize,
+    /// Stale update matrices recomputed in the current update.
+    refreshed: usize,
+    /// Supernodes split by the current in-place update.
+    splits: usize,
 }
 
 impl Incremental {
@@ -283,6 +306,8 @@ impl Incremental {
             rowmap: Vec::new(),
             gather: Vec::new(),
             last_front_entries: 0,
+            refreshed: 0,
+            splits: 0,
         }
     }
 
@@ -487,6 +512,8 @@ impl Incremental {
     /// everything.
     pub fn update(&mut self) -> Result<UpdateStats, OptimizeError> {
         let t = Instant::now();
+        self.refreshed = 0;
+        self.splits = 0;
         self.sync_edges();
         self.updates += 1;
         let entering = std::mem::take(&mut self.entering);
@@ -581,6 +608,31 @@ impl Incremental {
             }
         }
         let full = self.needs_full;
+        let new: Vec<u32> = self.active[self.active.len() - stats.new_vertices..].to_vec();
+        if !full
+            && self.options.row_updates
+            && stats.relinearized == 0
+            && self.can_update_rows(&entering, &new)
+        {
+            match self.update_rows(&entering, &new, epoch) {
+                Ok(Some(order)) => {
+                    stats.in_place = true;
+                    stats.split = std::mem::take(&mut self.splits);
+                    stats.affected = order.len();
+                    stats.recomputed = self.back_substitute(&order, &order, epoch);
+                    stats.factor_entries = self.factor_entries;
+                    stats.refreshed = std::mem::take(&mut self.refreshed);
+                    stats.seconds = t.elapsed().as_secs_f64();
+                    return Ok(stats);
+                }
+                // An edge's rows cannot carry its gradient: refactor as usual.
+                Ok(None) => {}
+                Err(e) => {
+                    self.needs_full = true;
+                    return Err(OptimizeError::Singular { source: e });
+                }
+            }
+        }
         let mut affected = Vec::new();
         if full {
             for &v in &self.active {
@@ -602,17 +654,20 @@ impl Incremental {
                 }
             }
         }
-        // A column below an affected one in the same supernode caches no update matrix: the
-        // whole run is eliminated again (as iSAM2 re-eliminates whole cliques).
+        // A column below an affected one in the same supernode caches no update matrix. The
+        // affected part of a run is always its upper part (the ancestors of an affected column
+        // are affected), and the lower part's columns are still valid: they become a
+        // supernode of their own, whose update matrix is computed from them (iSAM2 would
+        // re-eliminate the whole clique; at the top of a closure-dense tree the run is a
+        // clique of a hundred poses, and the affected part usually its last one or two).
         if !full {
-            let mut i = 0;
-            while i < affected.len() {
+            for i in 0..affected.len() {
                 let a = affected[i] as usize;
-                i += 1;
-                for &c in &self.children[a] {
-                    if self.mark[c as usize] != epoch && !self.cols[c as usize].top {
-                        self.mark[c as usize] = epoch;
-                        affected.push(c);
+                for ci in 0..self.children[a].len() {
+                    let c = self.children[a][ci] as usize;
+                    if self.mark[c] != epoch && !self.cols[c].top {
+                        self.refreshed += self.ensure_fresh(c, true) - 1;
+                        stats.split += 1;
                     }
                 }
             }
@@ -633,6 +688,7 @@ impl Incremental {
             }
         }
         stats.factor_entries = self.factor_entries;
+        stats.refreshed = std::mem::take(&mut self.refreshed);
         stats.seconds = t.elapsed().as_secs_f64();
         Ok(stats)
     }
@@ -645,6 +701,103 @@ impl Incremental {
             buf.push((g, off));
             off += self.dim[g as usize];
         }
+    }
+
+    /// Makes column `c`, the upper end of the unaffected lower part `P` of a run (`c` and the
+    /// chain of run members below it), the top of its own supernode: its update matrix is what
+    /// eliminating `P`'s subtree adds to `c`'s rows,
+    /// `U = Σ (the update matrices of P's other children, on those rows) − L_rP L_rPᵀ`,
+    /// `L_rP` the rows of `P`'s columns at `c`'s rows (the last rows of each member's panel,
+    /// the members sharing one structure), and its right-hand side `u = Σ u_child − L_rP y_P`.
+    /// That is `O(s² |P|)` against the `O(|P|² m)` of eliminating `P` again. The update
+    /// matrices of `P`'s other children must be fresh (see [`Self::ensure_fresh`]); this
+    /// also recomputes a stale top's.
+    fn compute_update(&mut self, c: usize) {
+        let mut members = vec![c];
+        while let Some(&ch) = self.children[*members.last().expect("c")]
+            .iter()
+            .find(|&&ch| !self.cols[ch as usize].top)
+        {
+            members.push(ch as usize);
+        }
+        let mut rowmap = std::mem::take(&mut self.rowmap);
+        rowmap.resize(self.dim.len(), NONE);
+        let mut s = 0;
+        for &r in &self.cols[c].rows {
+            rowmap[r as usize] = s as u32;
+            s += self.dim[r as usize];
+        }
+        let mut update = vec![0.0; s * s];
+        let mut u = vec![0.0; s];
+        // The other children's update matrices, where both rows are `c`'s rows (their other
+        // rows are members of `P`).
+        let mut smap: Vec<usize> = Vec::new();
+        for &a in &members {
+            for &ch in &self.children[a] {
+                let col = &self.cols[ch as usize];
+                if !col.top {
+                    continue;
+                }
+                smap.clear();
+                for &rb in &col.rows {
+                    let t = rowmap[rb as usize];
+                    let d = self.dim[rb as usize];
+                    if t == NONE {
+                        smap.extend(std::iter::repeat_n(usize::MAX, d));
+                    } else {
+                        smap.extend(t as usize..t as usize + d);
+                    }
+                }
+                let sc = smap.len();
+                for (&t, &v) in smap.iter().zip(&col.u) {
+                    if t != usize::MAX {
+                        u[t] += v;
+                    }
+                }
+                for jj in 0..sc {
+                    let tc = smap[jj];
+                    if tc == usize::MAX {
+                        continue;
+                    }
+                    let seg = &col.update[jj * sc + jj..(jj + 1) * sc];
+                    for (&tr, &v) in smap[jj..].iter().zip(seg) {
+                        if tr == usize::MAX {
+                            continue;
+                        }
+                        let (r, cc) = if tr >= tc { (tr, tc) } else { (tc, tr) };
+                        update[cc * s + r] += v;
+                    }
+                }
+            }
+        }
+        for &r in &self.cols[c].rows {
+            rowmap[r as usize] = NONE;
+        }
+        self.rowmap = rowmap;
+        // −L_rP L_rPᵀ and −L_rP y_P, from the members' columns gathered side by side.
+        let k: usize = members.iter().map(|&a| self.dim[a]).sum();
+        let mut g = Vec::with_capacity(s * k);
+        let mut y = Vec::with_capacity(k);
+        for &a in &members {
+            let col = &self.cols[a];
+            for t in 0..self.dim[a] {
+                g.extend_from_slice(&col.panel[(t + 1) * col.m - s..(t + 1) * col.m]);
+            }
+            y.extend_from_slice(&col.y);
+        }
+        front::subtract_gram(&g, s, k, &mut update);
+        for (t, &yt) in y.iter().enumerate() {
+            for (x, &l) in u.iter_mut().zip(&g[t * s..(t + 1) * s]) {
+                *x -= l * yt;
+            }
+        }
+        self.update_entries += update.len();
+        self.update_entries -= self.cols[c].update.len();
+        let col = &mut self.cols[c];
+        col.update = update;
+        col.u = u;
+        col.top = true;
+        col.stale = false;
     }
 
     /// Eliminates the affected columns again (the marks of `epoch` flag them), in a fresh
@@ -671,6 +824,9 @@ impl Incremental {
                     orphans.push(c);
                 }
             }
+        }
+        for &o in &orphans {
+            self.refreshed += self.ensure_fresh(o as usize, false);
         }
         // The block graph of the affected part: edges among affected vertices, and a clique
         // on the rows of each orphan (its update matrix couples them).
@@ -970,6 +1126,7 @@ impl Incremental {
                         Vec::new()
                     },
                     top,
+                    stale: false,
                 });
             }
             r0 = r1 + 1;

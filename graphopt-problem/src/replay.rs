@@ -41,6 +41,8 @@ pub struct ReplayReport {
     pub factor_entries: usize,
     /// Entries of the frontal matrices over the replay (the dense work).
     pub front_entries: usize,
+    /// Updates that updated the factor in place by the new edges' rows (no refactorization).
+    pub in_place: usize,
 }
 
 impl ReplayReport {
@@ -108,6 +110,7 @@ impl Problem {
             full_refactors: 0,
             factor_entries: 0,
             front_entries: 0,
+            in_place: 0,
         };
         let t0 = Instant::now();
         let mut failure = None;
@@ -137,6 +140,7 @@ impl Problem {
             report.relinearized += stats.relinearized;
             report.full_refactors += stats.full as usize;
             report.front_entries += stats.front_entries;
+            report.in_place += stats.in_place as usize;
             progress(k + 1, n, &stats);
         }
         report.seconds_total = t0.elapsed().as_secs_f64();

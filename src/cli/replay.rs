@@ -107,6 +107,7 @@ fn stats_json(p: &graphopt_problem::Problem, r: &ReplayReport) -> serde_json::Va
         "full_refactors": r.full_refactors,
         "factor_entries": r.factor_entries,
         "front_entries": r.front_entries,
+        "in_place_updates": r.in_place,
         "status": "ok",
     })
 }

@@ -199,6 +199,41 @@ pub(crate) fn update_lower_blocked(panel: &[f64], m: usize, d: usize, update: &m
     );
 }
 
+/// `U ← U − G Gᵀ` on the lower triangle of the `s × s` column-major `update`, `G` an `s × k`
+/// column-major matrix: blocked at the sizes where [`eliminate`] uses the blocked update.
+pub(crate) fn subtract_gram(g: &[f64], s: usize, k: usize, update: &mut [f64]) {
+    debug_assert_eq!(g.len(), s * k);
+    debug_assert_eq!(update.len(), s * s);
+    if s == 0 || k == 0 {
+        return;
+    }
+    if k >= BLOCKED_UPDATE_COLUMNS && s >= BLOCKED_UPDATE_ROWS {
+        let g = MatRef::from_column_major_slice(g, s, k);
+        matmul(
+            MatMut::from_column_major_slice_mut(update, s, s),
+            BlockStructure::TriangularLower,
+            Accum::Add,
+            g,
+            BlockStructure::Rectangular,
+            g.transpose(),
+            BlockStructure::Rectangular,
+            -1.0,
+            Par::Seq,
+        );
+    } else {
+        for j in 0..s {
+            let out = &mut update[j * s + j..(j + 1) * s];
+            for t in 0..k {
+                let l = &g[t * s + j..(t + 1) * s];
+                let ljt = l[0];
+                for (x, &li) in out.iter_mut().zip(l) {
+                    *x -= li * ljt;
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -297,6 +332,27 @@ mod tests {
                     assert!(
                         (v - p0[j * m + i]).abs() < 1e-9 * scale,
                         "{m}x{d} ({i},{j})"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Both paths of `subtract_gram` against each other.
+    #[test]
+    fn gram_updates_agree() {
+        for (s, k) in [(10, 4), (40, 30), (100, 7), (64, 200)] {
+            let mut r = rng((s * k) as u64);
+            let g: Vec<f64> = (0..s * k).map(|_| r()).collect();
+            let u0: Vec<f64> = (0..s * s).map(|_| r()).collect();
+            let mut ua = u0.clone();
+            subtract_gram(&g, s, k, &mut ua);
+            for j in 0..s {
+                for i in j..s {
+                    let v: f64 = (0..k).map(|t| g[t * s + i] * g[t * s + j]).sum();
+                    assert!(
+                        (ua[j * s + i] - (u0[j * s + i] - v)).abs() < 1e-10,
+                        "{s}x{k}"
                     );
                 }
             }
