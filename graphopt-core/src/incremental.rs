@@ -1214,7 +1214,10 @@ impl Incremental {
         let mut xr = std::mem::take(&mut self.gather);
         xr.clear();
         for &r in &col.rows {
-            xr.extend_from_slice(&self.delta[self.doff[r as usize]..][..self.dim[r as usize]]);
+            push_block(
+                &mut xr,
+                &self.delta[self.doff[r as usize]..][..self.dim[r as usize]],
+            );
         }
         debug_assert_eq!(xr.len(), m - d);
         let mut x = [0.0f64; 16];
@@ -1317,4 +1320,28 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
         tail += x * y;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Appends a vertex-sized block. For the dimensions of the shipped vertices the copy has a
+/// size known at compile time and is inlined: a `memcpy` call per block of 2 to 6 values
+/// costs more than the copy, and back-substitution and the row updates copy one per row block.
+#[inline]
+fn push_block(dst: &mut Vec<f64>, src: &[f64]) {
+    match src.len() {
+        2 => dst.extend_from_slice(&<[f64; 2]>::try_from(src).expect("2")),
+        3 => dst.extend_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
+        6 => dst.extend_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
+        _ => dst.extend_from_slice(src),
+    }
+}
+
+/// Copies a vertex-sized block (`dst` and `src` of one length; see [`push_block`]).
+#[inline]
+fn copy_block(dst: &mut [f64], src: &[f64]) {
+    match src.len() {
+        2 => dst.copy_from_slice(&<[f64; 2]>::try_from(src).expect("2")),
+        3 => dst.copy_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
+        6 => dst.copy_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
+        _ => dst.copy_from_slice(src),
+    }
 }

@@ -234,6 +234,216 @@ pub(crate) fn subtract_gram(g: &[f64], s: usize, k: usize, update: &mut [f64]) {
     }
 }
 
+/// [`fold_rows`] applies its reflections to the factor's rows below the diagonal block
+/// (`m − d` of them) by faer's matrix products when there are at least this many.
+pub(crate) const BLOCKED_FOLD_ROWS: usize = 48;
+
+/// Folds `na` rows into a block column of the factor by Householder reflections: the block
+/// column is the `m × d` column-major `panel` (`L`'s diagonal block and rows below it; its
+/// columns are the rows of `Lᵀ`), the rows the `na × m` row-major `b` laid out like the
+/// panel's rows, and `y`, `z` their right-hand sides. On return `[Lᵀ y; B z]` has been
+/// multiplied by an orthogonal matrix (so `L Lᵀ + BᵀB` and `L y + Bᵀz` are unchanged), the
+/// first `d` columns of `b` are zero, and `L`'s diagonal is positive: `panel` is the
+/// factor with the rows added, and `b`, `z` what is left of them for the later columns.
+pub(crate) fn fold_rows(
+    panel: &mut [f64],
+    m: usize,
+    d: usize,
+    b: &mut [f64],
+    na: usize,
+    y: &mut [f64],
+    z: &mut [f64],
+) {
+    if m - d >= BLOCKED_FOLD_ROWS {
+        fold_rows_blocked(panel, m, d, b, na, y, z);
+    } else {
+        fold_rows_plain(panel, m, d, b, na, y, z);
+    }
+}
+
+/// One Householder reflection: the reflector of entry `alpha` (row `t` of `Lᵀ`) against
+/// column `t` of the rows. Returns `(τ, v₀)`, the rows' part of the vector being
+/// `b[a][t] / v₀`; `None` when that column is already zero.
+#[inline]
+fn reflector(alpha: f64, b: &[f64], na: usize, m: usize, t: usize) -> Option<(f64, f64)> {
+    let sq: f64 = (0..na).map(|a| b[a * m + t] * b[a * m + t]).sum();
+    if sq == 0.0 {
+        return None;
+    }
+    let norm = (alpha * alpha + sq).sqrt();
+    let beta = if alpha >= 0.0 { -norm } else { norm };
+    Some(((beta - alpha) / beta, alpha - beta))
+}
+
+/// [`fold_rows`] one reflection at a time over whole rows (for short columns).
+pub(crate) fn fold_rows_plain(
+    panel: &mut [f64],
+    m: usize,
+    d: usize,
+    b: &mut [f64],
+    na: usize,
+    y: &mut [f64],
+    z: &mut [f64],
+) {
+    let mut v = vec![0.0; na];
+    let mut s = Vec::with_capacity(m);
+    for t in 0..d {
+        let Some((tau, v0)) = reflector(panel[t * m + t], b, na, m, t) else {
+            continue;
+        };
+        for (a, va) in v.iter_mut().enumerate() {
+            *va = b[a * m + t] / v0;
+        }
+        s.clear();
+        s.extend_from_slice(&panel[t * m + t..(t + 1) * m]);
+        for (a, &va) in v.iter().enumerate() {
+            for (x, &bb) in s.iter_mut().zip(&b[a * m + t..(a + 1) * m]) {
+                *x += va * bb;
+            }
+        }
+        s.iter_mut().for_each(|x| *x *= tau);
+        for (x, &sv) in panel[t * m + t..(t + 1) * m].iter_mut().zip(&s) {
+            *x -= sv;
+        }
+        for (a, &va) in v.iter().enumerate() {
+            for (x, &sv) in b[a * m + t..(a + 1) * m].iter_mut().zip(&s) {
+                *x -= va * sv;
+            }
+        }
+        apply_to_rhs(tau, &v, t, y, z);
+    }
+    positive_diagonal(panel, m, d, y);
+}
+
+/// The reflection `(τ, (1, v))` on the right-hand sides (`y[t]` and `z`).
+#[inline]
+fn apply_to_rhs(tau: f64, v: &[f64], t: usize, y: &mut [f64], z: &mut [f64]) {
+    let mut sr = y[t];
+    for (&va, &za) in v.iter().zip(z.iter()) {
+        sr += va * za;
+    }
+    sr *= tau;
+    y[t] -= sr;
+    for (za, &va) in z.iter_mut().zip(v) {
+        *za -= va * sr;
+    }
+}
+
+/// Negates the rows of `Lᵀ` with a negative diagonal (and their right-hand sides): `RᵀR`
+/// is unchanged, and `L` is the Cholesky factor.
+fn positive_diagonal(panel: &mut [f64], m: usize, d: usize, y: &mut [f64]) {
+    for t in 0..d {
+        if panel[t * m + t] < 0.0 {
+            panel[t * m + t..(t + 1) * m]
+                .iter_mut()
+                .for_each(|x| *x = -*x);
+            y[t] = -y[t];
+        }
+    }
+}
+
+/// [`fold_rows`] with the reflections found on the diagonal block one by one and applied to
+/// the rows below it together, in the compact form `Q = I − V T Vᵀ` (LAPACK's `larft`):
+/// `X ← X − V Tᵀ (Vᵀ X)`, two matrix products by faer's kernels. `V`'s part on `Lᵀ` is the
+/// identity (reflection `t` involves only row `t` of `Lᵀ`), so `Vᵀ X = X_L + V_Bᵀ X_B`.
+pub(crate) fn fold_rows_blocked(
+    panel: &mut [f64],
+    m: usize,
+    d: usize,
+    b: &mut [f64],
+    na: usize,
+    y: &mut [f64],
+    z: &mut [f64],
+) {
+    let r = m - d;
+    let mut vb = vec![0.0; na * d];
+    let mut taus = vec![0.0; d];
+    let mut v = vec![0.0; na];
+    for t in 0..d {
+        let Some((tau, v0)) = reflector(panel[t * m + t], b, na, m, t) else {
+            continue;
+        };
+        taus[t] = tau;
+        for (a, va) in v.iter_mut().enumerate() {
+            *va = b[a * m + t] / v0;
+            vb[a * d + t] = *va;
+        }
+        // The diagonal block's columns t..d.
+        for i in t..d {
+            let mut s = panel[t * m + i];
+            for (a, &va) in v.iter().enumerate() {
+                s += va * b[a * m + i];
+            }
+            s *= tau;
+            panel[t * m + i] -= s;
+            for (a, &va) in v.iter().enumerate() {
+                b[a * m + i] -= va * s;
+            }
+        }
+        apply_to_rhs(tau, &v, t, y, z);
+    }
+    // T (upper triangular, row-major): T[i][i] = τᵢ, T[0..i, i] = −τᵢ T[0..i, 0..i] Vᵀ vᵢ.
+    let mut tm = vec![0.0; d * d];
+    let mut vtv = vec![0.0; d];
+    for i in 0..d {
+        tm[i * d + i] = taus[i];
+        if taus[i] == 0.0 {
+            continue;
+        }
+        for (l, x) in vtv.iter_mut().enumerate().take(i) {
+            *x = (0..na).map(|a| vb[a * d + l] * vb[a * d + i]).sum();
+        }
+        for j in 0..i {
+            let acc: f64 = (j..i).map(|l| tm[j * d + l] * vtv[l]).sum();
+            tm[j * d + i] = -taus[i] * acc;
+        }
+    }
+    // W = Vᵀ X (d × r, row-major), then W ← Tᵀ W.
+    let mut w = Vec::with_capacity(d * r);
+    for t in 0..d {
+        w.extend_from_slice(&panel[t * m + d..(t + 1) * m]);
+    }
+    let vbm = MatRef::from_row_major_slice(&vb, na, d);
+    {
+        let bx = MatRef::from_row_major_slice(b, na, m).subcols(d, r);
+        faer::linalg::matmul::matmul(
+            MatMut::from_row_major_slice_mut(&mut w, d, r),
+            Accum::Add,
+            vbm.transpose(),
+            bx,
+            1.0,
+            Par::Seq,
+        );
+    }
+    let mut w2 = vec![0.0; d * r];
+    faer::linalg::matmul::matmul(
+        MatMut::from_row_major_slice_mut(&mut w2, d, r),
+        Accum::Replace,
+        MatRef::from_row_major_slice(&tm, d, d).transpose(),
+        MatRef::from_row_major_slice(&w, d, r),
+        1.0,
+        Par::Seq,
+    );
+    // X_L −= W, X_B −= V_B W.
+    for t in 0..d {
+        for (x, &wv) in panel[t * m + d..(t + 1) * m]
+            .iter_mut()
+            .zip(&w2[t * r..(t + 1) * r])
+        {
+            *x -= wv;
+        }
+    }
+    faer::linalg::matmul::matmul(
+        MatMut::from_row_major_slice_mut(b, na, m).subcols_mut(d, r),
+        Accum::Add,
+        vbm,
+        MatRef::from_row_major_slice(&w2, d, r),
+        -1.0,
+        Par::Seq,
+    );
+    positive_diagonal(panel, m, d, y);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -356,6 +566,104 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Both ways of folding rows into a block column agree, keep `L Lᵀ + BᵀB` and
+    /// `L y + Bᵀ z`, and leave the factor lower triangular with a positive diagonal and the
+    /// rows zero on it.
+    #[test]
+    fn folding_rows_keeps_the_normal_equations() {
+        for (m, d, na) in [
+            (20, 6, 6),
+            (70, 6, 12),
+            (300, 6, 6),
+            (120, 3, 5),
+            (64, 2, 1),
+            (200, 12, 9),
+        ] {
+            let mut r = rng((m * 7 + d * 3 + na) as u64);
+            let mut panel: Vec<f64> = (0..m * d).map(|_| r()).collect();
+            for t in 0..d {
+                panel[t * m + t] = 2.0 + r().abs();
+                for i in 0..t {
+                    panel[t * m + i] = f64::NAN; // the upper triangle is never read
+                }
+            }
+            let b: Vec<f64> = (0..na * m).map(|_| r()).collect();
+            let y: Vec<f64> = (0..d).map(|_| r()).collect();
+            let z: Vec<f64> = (0..na).map(|_| r()).collect();
+            // Gram matrix of the stacked rows [Lᵀ y; B z], on the lower part of L.
+            let gram = |p: &[f64], b: &[f64], y: &[f64], z: &[f64]| {
+                let e = |row: usize, i: usize| -> f64 {
+                    if row < d {
+                        if i == m {
+                            y[row]
+                        } else if i < row {
+                            0.0
+                        } else {
+                            p[row * m + i]
+                        }
+                    } else if i == m {
+                        z[row - d]
+                    } else {
+                        b[(row - d) * m + i]
+                    }
+                };
+                let mut g = vec![0.0; (m + 1) * (m + 1)];
+                for i in 0..=m {
+                    for j in 0..=m {
+                        g[i * (m + 1) + j] = (0..d + na).map(|row| e(row, i) * e(row, j)).sum();
+                    }
+                }
+                g
+            };
+            let g0 = gram(&panel, &b, &y, &z);
+            let mut out = Vec::new();
+            for blocked in [false, true] {
+                let (mut p, mut bb, mut yy, mut zz) =
+                    (panel.clone(), b.clone(), y.clone(), z.clone());
+                if blocked {
+                    fold_rows_blocked(&mut p, m, d, &mut bb, na, &mut yy, &mut zz);
+                } else {
+                    fold_rows_plain(&mut p, m, d, &mut bb, na, &mut yy, &mut zz);
+                }
+                let g1 = gram(&p, &bb, &yy, &zz);
+                let worst = g0
+                    .iter()
+                    .zip(&g1)
+                    .fold(0.0f64, |w, (a, b)| w.max((a - b).abs()));
+                assert!(
+                    worst < 1e-10 * m as f64,
+                    "{m}x{d}, {na} rows, blocked {blocked}: {worst:e}"
+                );
+                for t in 0..d {
+                    assert!(p[t * m + t] > 0.0);
+                    for a in 0..na {
+                        assert!(
+                            bb[a * m + t].abs() < 1e-12,
+                            "row {a} not zero on column {t}"
+                        );
+                    }
+                }
+                out.push((p, bb, yy, zz));
+            }
+            // The same reflections: the same results, to rounding.
+            let (a, b2) = (&out[0], &out[1]);
+            let diff = |x: &[f64], y: &[f64]| {
+                x.iter()
+                    .zip(y)
+                    .filter(|(p, _)| !p.is_nan())
+                    .fold(0.0f64, |w, (p, q)| w.max((p - q).abs()))
+            };
+            assert!(
+                diff(&a.0, &b2.0) < 1e-10 && diff(&a.1, &b2.1) < 1e-10,
+                "{m}x{d}"
+            );
+            assert!(
+                diff(&a.2, &b2.2) < 1e-10 && diff(&a.3, &b2.3) < 1e-10,
+                "{m}x{d}"
+            );
         }
     }
 

@@ -18,7 +18,7 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::{front, Column, EdgeRef, Incremental, NONE};
+use super::{copy_block, front, Column, EdgeRef, Incremental, NONE};
 use crate::error::SolverError;
 
 /// The square root rows of one edge's local system, on its free vertices.
@@ -191,7 +191,7 @@ impl Incremental {
         // Column by column, in elimination order.
         let mut b: Vec<f64> = Vec::new();
         let mut active: Vec<usize> = Vec::new();
-        let mut s = Vec::new();
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
         for &j in &path {
             let j = j as usize;
             let d = self.dim[j];
@@ -217,6 +217,20 @@ impl Incremental {
             col_rows.extend_from_slice(new);
             let mut y = old.y;
             if !active.is_empty() {
+                // The row blocks' places in the work rows, as maximal contiguous runs
+                // `(work offset, panel row, length)`: the work offsets follow the elimination
+                // order, so at the dense top of the tree a column's rows are a few runs.
+                runs.clear();
+                let mut t = d;
+                for &rv in &col_rows {
+                    let dr = self.dim[rv as usize];
+                    let o = woff[rv as usize] as usize;
+                    match runs.last_mut() {
+                        Some((ro, rt, len)) if *ro + *len == o && *rt + *len == t => *len += dr,
+                        _ => runs.push((o, t, dr)),
+                    }
+                    t += dr;
+                }
                 // The active rows, laid out as the panel's rows: this vertex, then its rows.
                 let na = active.len();
                 b.clear();
@@ -224,73 +238,20 @@ impl Incremental {
                 for (ai, &r) in active.iter().enumerate() {
                     let src = &wk[r * width..(r + 1) * width];
                     let dst = &mut b[ai * m..(ai + 1) * m];
-                    dst[..d].copy_from_slice(&src[oj..oj + d]);
-                    let mut t = d;
-                    for &rv in &col_rows {
-                        let dr = self.dim[rv as usize];
-                        let o = woff[rv as usize] as usize;
-                        dst[t..t + dr].copy_from_slice(&src[o..o + dr]);
-                        t += dr;
+                    copy_block(&mut dst[..d], &src[oj..oj + d]);
+                    for &(o, t, len) in &runs {
+                        dst[t..t + len].copy_from_slice(&src[o..o + len]);
                     }
                 }
                 let mut zs: Vec<f64> = active.iter().map(|&r| zk[r]).collect();
-                // Householder: row `t` of `Lᵀ` (panel column `t`) against the active rows.
-                for t in 0..d {
-                    let alpha = panel[t * m + t];
-                    let sq: f64 = (0..na).map(|ai| b[ai * m + t] * b[ai * m + t]).sum();
-                    if sq == 0.0 {
-                        continue;
-                    }
-                    let norm = (alpha * alpha + sq).sqrt();
-                    let beta = if alpha >= 0.0 { -norm } else { norm };
-                    let v0 = alpha - beta;
-                    let tau = (beta - alpha) / beta;
-                    // Reflector (1, x / v0): H = I − τ v vᵀ.
-                    let v: Vec<f64> = (0..na).map(|ai| b[ai * m + t] / v0).collect();
-                    s.clear();
-                    s.extend_from_slice(&panel[t * m + t..(t + 1) * m]);
-                    for (ai, &va) in v.iter().enumerate() {
-                        for (x, &bb) in s.iter_mut().zip(&b[ai * m + t..(ai + 1) * m]) {
-                            *x += va * bb;
-                        }
-                    }
-                    s.iter_mut().for_each(|x| *x *= tau);
-                    for (x, &sv) in panel[t * m + t..(t + 1) * m].iter_mut().zip(&s) {
-                        *x -= sv;
-                    }
-                    for (ai, &va) in v.iter().enumerate() {
-                        for (x, &sv) in b[ai * m + t..(ai + 1) * m].iter_mut().zip(&s) {
-                            *x -= va * sv;
-                        }
-                    }
-                    let mut sr = y[t];
-                    for (ai, &va) in v.iter().enumerate() {
-                        sr += va * zs[ai];
-                    }
-                    sr *= tau;
-                    y[t] -= sr;
-                    for (ai, &va) in v.iter().enumerate() {
-                        zs[ai] -= va * sr;
-                    }
-                    // A positive diagonal: negate the row (RᵀR is unchanged).
-                    if panel[t * m + t] < 0.0 {
-                        panel[t * m + t..(t + 1) * m]
-                            .iter_mut()
-                            .for_each(|x| *x = -*x);
-                        y[t] = -y[t];
-                    }
-                }
+                front::fold_rows(&mut panel, m, d, &mut b, na, &mut y, &mut zs);
                 // The rows, what is left of them, back (this vertex's part is eliminated).
                 for (ai, &r) in active.iter().enumerate() {
                     let src = &b[ai * m..(ai + 1) * m];
                     let dst = &mut wk[r * width..(r + 1) * width];
                     dst[oj..oj + d].iter_mut().for_each(|x| *x = 0.0);
-                    let mut t = d;
-                    for &rv in &col_rows {
-                        let dr = self.dim[rv as usize];
-                        let o = woff[rv as usize] as usize;
-                        dst[o..o + dr].copy_from_slice(&src[t..t + dr]);
-                        t += dr;
+                    for &(o, t, len) in &runs {
+                        dst[o..o + len].copy_from_slice(&src[t..t + len]);
                     }
                     zk[r] = zs[ai];
                 }
