@@ -7,8 +7,11 @@
 //! of the tree of a closure-dense graph the fronts have hundreds of rows and `d` is a long chain
 //! of vertices, and the `O(d² m + d s²)` work is the whole update's cost: there the kernels
 //! are faer's blocked ones (cache-blocked, register-tiled `gemm`-class), which run several
-//! times faster than the loops once the blocks are a few dozen wide. The cut-offs below are
-//! measured (see the README's "Incremental" section).
+//! times faster than the loops once the blocks are a dozen wide (measured, elimination of a
+//! whole front: 12 of 100 rows 14 µs against 30, 24 of 200 65 against 213, 100 of 600 1.4 ms
+//! against 7.3, 600 of 650 3.9 ms against 23). Row folding ([`fold_rows`]) gains little from
+//! the blocked form (24 against 27 µs for 6 rows into a 600 × 6 block column): its inner
+//! dimension is the handful of rows.
 //!
 //! Storage: the panel (`m × d`) and the update matrix (`s × s`) are separate column-major
 //! arrays; only their lower triangles are meaningful (the upper parts may hold anything).
@@ -22,7 +25,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 
 /// Panels with at least this many columns are factored by faer (blocked Cholesky of `F₁₁`,
 /// blocked triangular solve of `F₂₁`); narrower ones by [`panel_llt`].
-pub(crate) const BLOCKED_PANEL_COLUMNS: usize = 24;
+pub(crate) const BLOCKED_PANEL_COLUMNS: usize = 12;
 
 /// The update `U − L₂₁ L₂₁ᵀ` goes through faer's blocked triangular product when `L₂₁` has at
 /// least this many columns and `U` at least [`BLOCKED_UPDATE_ROWS`] rows.
