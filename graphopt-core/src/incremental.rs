@@ -27,8 +27,18 @@
 //!    (a clique of iSAM2's Bayes tree) is eliminated in one frontal matrix and keeps one update
 //!    matrix (what eliminating its subtree adds to its rows), so an unaffected subtree whose
 //!    top hangs below an affected column enters through that one stored matrix: the matrix
-//!    form of iSAM2's cached boundary factors. A run cut by the affected set is eliminated
-//!    again whole, as iSAM2 re-eliminates whole cliques;
+//!    form of iSAM2's cached boundary factors. A run the affected set cuts is split: its
+//!    unaffected lower part keeps its columns and gets an update matrix computed from them
+//!    (iSAM2 re-eliminates the whole clique);
+//!
+//!    When the update only adds edges (nothing relinearized, no full reordering due) and each
+//!    new edge has at most one vertex already in the system, step 2 is replaced by an
+//!    **in-place row update** (the `rows` submodule): the new vertices are appended to the
+//!    order and the edges' square-root rows are folded into `Lᵀ` by Householder reflections
+//!    up the tree from their old vertex, `O(k m d)` per column on those paths instead of the
+//!    `O(m³)` of eliminating the dense top again. The update matrices of the supernode tops on
+//!    the paths go stale and are recomputed from the columns when a later refactorization
+//!    needs them; the next refactorization reorders;
 //! 3. **partial back-substitution**: `Δ` is recomputed for the affected vertices, then down the
 //!    tree into a subtree only while some vertex above it changed by more than
 //!    `wildfire_threshold` (iSAM2's wildfire); the graph's estimates are `x_lin ⊞ Δ` of the
