@@ -248,6 +248,7 @@ pub(crate) const BLOCKED_FOLD_ROWS: usize = 48;
 /// multiplied by an orthogonal matrix (so `L Lᵀ + BᵀB` and `L y + Bᵀz` are unchanged), the
 /// first `d` columns of `b` are zero, and `L`'s diagonal is positive: `panel` is the
 /// factor with the rows added, and `b`, `z` what is left of them for the later columns.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fold_rows(
     panel: &mut [f64],
     m: usize,
@@ -256,9 +257,10 @@ pub(crate) fn fold_rows(
     na: usize,
     y: &mut [f64],
     z: &mut [f64],
+    scratch: &mut Vec<f64>,
 ) {
     if m - d >= BLOCKED_FOLD_ROWS {
-        fold_rows_blocked(panel, m, d, b, na, y, z);
+        fold_rows_blocked(panel, m, d, b, na, y, z, scratch);
     } else {
         fold_rows_plain(panel, m, d, b, na, y, z);
     }
@@ -349,6 +351,8 @@ fn positive_diagonal(panel: &mut [f64], m: usize, d: usize, y: &mut [f64]) {
 /// the rows below it together, in the compact form `Q = I − V T Vᵀ` (LAPACK's `larft`):
 /// `X ← X − V Tᵀ (Vᵀ X)`, two matrix products by faer's kernels. `V`'s part on `Lᵀ` is the
 /// identity (reflection `t` involves only row `t` of `Lᵀ`), so `Vᵀ X = X_L + V_Bᵀ X_B`.
+/// `scratch` is reused between calls (its contents do not matter).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fold_rows_blocked(
     panel: &mut [f64],
     m: usize,
@@ -357,6 +361,7 @@ pub(crate) fn fold_rows_blocked(
     na: usize,
     y: &mut [f64],
     z: &mut [f64],
+    scratch: &mut Vec<f64>,
 ) {
     let r = m - d;
     let mut vb = vec![0.0; na * d];
@@ -401,32 +406,35 @@ pub(crate) fn fold_rows_blocked(
             tm[j * d + i] = -taus[i] * acc;
         }
     }
-    // W = Vᵀ X (d × r, row-major), then W ← Tᵀ W.
-    let mut w = Vec::with_capacity(d * r);
+    // Tᵀ W = Tᵀ (X_L + V_Bᵀ X_B) = Tᵀ X_L + P X_B with P = Tᵀ V_Bᵀ (d × na, row-major): no
+    // copy of X_L. Into the scratch (d × r, row-major).
+    let mut pm = vec![0.0; d * na];
     for t in 0..d {
-        w.extend_from_slice(&panel[t * m + d..(t + 1) * m]);
+        for a in 0..na {
+            pm[t * na + a] = (0..=t).map(|j| tm[j * d + t] * vb[a * d + j]).sum();
+        }
     }
-    let vbm = MatRef::from_row_major_slice(&vb, na, d);
-    {
-        let bx = MatRef::from_row_major_slice(b, na, m).subcols(d, r);
-        faer::linalg::matmul::matmul(
-            MatMut::from_row_major_slice_mut(&mut w, d, r),
-            Accum::Add,
-            vbm.transpose(),
-            bx,
-            1.0,
-            Par::Seq,
-        );
+    if scratch.len() < d * r {
+        scratch.resize(d * r, 0.0);
     }
-    let mut w2 = vec![0.0; d * r];
+    let w2 = &mut scratch[..d * r];
     faer::linalg::matmul::matmul(
-        MatMut::from_row_major_slice_mut(&mut w2, d, r),
+        MatMut::from_row_major_slice_mut(w2, d, r),
         Accum::Replace,
         MatRef::from_row_major_slice(&tm, d, d).transpose(),
-        MatRef::from_row_major_slice(&w, d, r),
+        MatRef::from_row_major_slice_with_stride(&panel[d..], d, r, m),
         1.0,
         Par::Seq,
     );
+    faer::linalg::matmul::matmul(
+        MatMut::from_row_major_slice_mut(w2, d, r),
+        Accum::Add,
+        MatRef::from_row_major_slice(&pm, d, na),
+        MatRef::from_row_major_slice(b, na, m).subcols(d, r),
+        1.0,
+        Par::Seq,
+    );
+    let vbm = MatRef::from_row_major_slice(&vb, na, d);
     // X_L −= W, X_B −= V_B W.
     for t in 0..d {
         for (x, &wv) in panel[t * m + d..(t + 1) * m]
@@ -440,7 +448,7 @@ pub(crate) fn fold_rows_blocked(
         MatMut::from_row_major_slice_mut(b, na, m).subcols_mut(d, r),
         Accum::Add,
         vbm,
-        MatRef::from_row_major_slice(&w2, d, r),
+        MatRef::from_row_major_slice(w2, d, r),
         -1.0,
         Par::Seq,
     );
@@ -623,11 +631,13 @@ mod tests {
             };
             let g0 = gram(&panel, &b, &y, &z);
             let mut out = Vec::new();
+            // A dirty scratch, as between calls.
+            let mut scratch = vec![f64::NAN; 7];
             for blocked in [false, true] {
                 let (mut p, mut bb, mut yy, mut zz) =
                     (panel.clone(), b.clone(), y.clone(), z.clone());
                 if blocked {
-                    fold_rows_blocked(&mut p, m, d, &mut bb, na, &mut yy, &mut zz);
+                    fold_rows_blocked(&mut p, m, d, &mut bb, na, &mut yy, &mut zz, &mut scratch);
                 } else {
                     fold_rows_plain(&mut p, m, d, &mut bb, na, &mut yy, &mut zz);
                 }

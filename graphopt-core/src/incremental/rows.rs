@@ -192,6 +192,7 @@ impl Incremental {
         let mut b: Vec<f64> = Vec::new();
         let mut active: Vec<usize> = Vec::new();
         let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        let mut fold_scratch = Vec::new();
         for &j in &path {
             let j = j as usize;
             let d = self.dim[j];
@@ -244,7 +245,16 @@ impl Incremental {
                     }
                 }
                 let mut zs: Vec<f64> = active.iter().map(|&r| zk[r]).collect();
-                front::fold_rows(&mut panel, m, d, &mut b, na, &mut y, &mut zs);
+                front::fold_rows(
+                    &mut panel,
+                    m,
+                    d,
+                    &mut b,
+                    na,
+                    &mut y,
+                    &mut zs,
+                    &mut fold_scratch,
+                );
                 // The rows, what is left of them, back (this vertex's part is eliminated).
                 for (ai, &r) in active.iter().enumerate() {
                     let src = &b[ai * m..(ai + 1) * m];
