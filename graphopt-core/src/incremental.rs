@@ -27,8 +27,18 @@
 //!    (a clique of iSAM2's Bayes tree) is eliminated in one frontal matrix and keeps one update
 //!    matrix (what eliminating its subtree adds to its rows), so an unaffected subtree whose
 //!    top hangs below an affected column enters through that one stored matrix: the matrix
-//!    form of iSAM2's cached boundary factors. A run cut by the affected set is eliminated
-//!    again whole, as iSAM2 re-eliminates whole cliques;
+//!    form of iSAM2's cached boundary factors. A run the affected set cuts is split: its
+//!    unaffected lower part keeps its columns and gets an update matrix computed from them
+//!    (iSAM2 re-eliminates the whole clique);
+//!
+//!    When the update only adds edges (nothing relinearized, no full reordering due) and each
+//!    new edge has at most one vertex already in the system, step 2 is replaced by an
+//!    **in-place row update** (the `rows` submodule): the new vertices are appended to the
+//!    order and the edges' square-root rows are folded into `Lᵀ` by Householder reflections
+//!    up the tree from their old vertex, `O(k m d)` per column on those paths instead of the
+//!    `O(m³)` of eliminating the dense top again. The update matrices of the supernode tops on
+//!    the paths go stale and are recomputed from the columns when a later refactorization
+//!    needs them; the next refactorization reorders;
 //! 3. **partial back-substitution**: `Δ` is recomputed for the affected vertices, then down the
 //!    tree into a subtree only while some vertex above it changed by more than
 //!    `wildfire_threshold` (iSAM2's wildfire); the graph's estimates are `x_lin ⊞ Δ` of the
@@ -42,6 +52,9 @@
 //! kernels and edge weights applied at each linearization. Fixed vertices stay out of the
 //! system (they anchor the gauge); a vertex enters the system with its first edge, so a pose
 //! may be added before its measurements.
+
+mod front;
+mod rows;
 
 use std::time::Instant;
 
@@ -71,6 +84,11 @@ pub struct IncrementalOptions {
     /// When the factor holds more than this many times the entries of a fresh ordering's, the
     /// next update reorders and refactors everything.
     pub max_fill_ratio: f64,
+    /// When an update only adds edges (nothing relinearized), each with at most one vertex
+    /// already in the system, update the factor in place by the edges' rows (see the
+    /// module documentation: no reordering, the next refactorization reorders) instead of
+    /// refactoring the affected part (iSAM2's scheme, which `false` keeps to).
+    pub row_updates: bool,
 }
 
 impl Default for IncrementalOptions {
@@ -81,6 +99,7 @@ impl Default for IncrementalOptions {
             wildfire_threshold: 0.001,
             fill_check_interval: 500,
             max_fill_ratio: 2.0,
+            row_updates: true,
         }
     }
 }
@@ -106,6 +125,15 @@ pub struct UpdateStats {
     pub factor_entries: usize,
     /// Entries of the frontal matrices of the refactored supernodes (`Σ m²`): the dense work.
     pub front_entries: usize,
+    /// Supernodes the affected set entered above their bottom: their unaffected lower part
+    /// kept its columns and got its update matrix from them (see [`Incremental::update`]).
+    pub split: usize,
+    /// Whether the factor was updated in place by the new edges' rows instead of refactored
+    /// (see the module documentation); `affected` counts the columns changed and new then.
+    pub in_place: bool,
+    /// Cached update matrices that in-place updates had left stale and this update needed
+    /// (recomputed from the columns below them).
+    pub refreshed: usize,
     /// Wall time of the update, in seconds.
     pub seconds: f64,
 }
@@ -121,9 +149,8 @@ struct EdgeRef {
 struct Column {
     /// Row vertices of the off-diagonal blocks; sorted by position when the column was made
     /// (so the first is the elimination-tree parent).
+    /// Their blocks follow the diagonal block in the panel, consecutively, in this order.
     rows: Vec<u32>,
-    /// First row of each off-diagonal block in the panel.
-    offs: Vec<u32>,
     /// Rows of the panel: the vertex's dimension plus those of its row blocks.
     m: usize,
     /// `m × d`, column-major: the diagonal block (lower triangle), then the row blocks.
@@ -131,14 +158,17 @@ struct Column {
     /// The forward-substituted right-hand side, `d` entries.
     y: Vec<f64>,
     /// The update matrix: what eliminating this column's subtree adds to the rows' part of
-    /// the system, its lower triangle packed by columns (`s(s+1)/2` entries, `s = m − d`),
-    /// rows as in `rows`.
+    /// the system, `s × s` column-major (`s = m − d`; only the lower triangle is meaningful,
+    /// full storage being what the blocked kernels of [`front`] work on), rows as in `rows`.
     update: Vec<f64>,
     /// Its right-hand side, `m − d` entries.
     u: Vec<f64>,
     /// Whether this column tops its supernode (the only one of the run that caches its update
     /// matrix; the others are refactored with it).
     top: bool,
+    /// Whether a row update (see [`rows`]) changed the columns below this top since its update
+    /// matrix was computed: `update` and `u` are empty then, recomputed when needed.
+    stale: bool,
 }
 
 /// An incremental optimizer (iSAM2-class): see the [module documentation](self).
@@ -218,8 +248,14 @@ pub struct Incremental {
     edge_mark: Vec<Vec<u32>>,
     /// Scratch of the numeric factorization: each row vertex's offset in the current panel.
     rowmap: Vec<u32>,
+    /// Scratch of the back-substitution: the row blocks' `Δ` of one column.
+    gather: Vec<f64>,
     /// `Σ m²` over the frontal matrices of the last refactorization.
     last_front_entries: usize,
+    /// Stale update matrices recomputed in the current update.
+    refreshed: usize,
+    /// Supernodes split by the current in-place update.
+    splits: usize,
 }
 
 impl Incremental {
@@ -278,7 +314,10 @@ impl Incremental {
             local: Vec::new(),
             edge_mark: Vec::new(),
             rowmap: Vec::new(),
+            gather: Vec::new(),
             last_front_entries: 0,
+            refreshed: 0,
+            splits: 0,
         }
     }
 
@@ -483,6 +522,8 @@ impl Incremental {
     /// everything.
     pub fn update(&mut self) -> Result<UpdateStats, OptimizeError> {
         let t = Instant::now();
+        self.refreshed = 0;
+        self.splits = 0;
         self.sync_edges();
         self.updates += 1;
         let entering = std::mem::take(&mut self.entering);
@@ -577,6 +618,31 @@ impl Incremental {
             }
         }
         let full = self.needs_full;
+        let new: Vec<u32> = self.active[self.active.len() - stats.new_vertices..].to_vec();
+        if !full
+            && self.options.row_updates
+            && stats.relinearized == 0
+            && self.can_update_rows(&entering, &new)
+        {
+            match self.update_rows(&entering, &new, epoch) {
+                Ok(Some(order)) => {
+                    stats.in_place = true;
+                    stats.split = std::mem::take(&mut self.splits);
+                    stats.affected = order.len();
+                    stats.recomputed = self.back_substitute(&order, &order, epoch);
+                    stats.factor_entries = self.factor_entries;
+                    stats.refreshed = std::mem::take(&mut self.refreshed);
+                    stats.seconds = t.elapsed().as_secs_f64();
+                    return Ok(stats);
+                }
+                // An edge's rows cannot carry its gradient: refactor as usual.
+                Ok(None) => {}
+                Err(e) => {
+                    self.needs_full = true;
+                    return Err(OptimizeError::Singular { source: e });
+                }
+            }
+        }
         let mut affected = Vec::new();
         if full {
             for &v in &self.active {
@@ -598,17 +664,20 @@ impl Incremental {
                 }
             }
         }
-        // A column below an affected one in the same supernode caches no update matrix: the
-        // whole run is eliminated again (as iSAM2 re-eliminates whole cliques).
+        // A column below an affected one in the same supernode caches no update matrix. The
+        // affected part of a run is always its upper part (the ancestors of an affected column
+        // are affected), and the lower part's columns are still valid: they become a
+        // supernode of their own, whose update matrix is computed from them (iSAM2 would
+        // re-eliminate the whole clique; at the top of a closure-dense tree the run is a
+        // clique of a hundred poses, and the affected part usually its last one or two).
         if !full {
-            let mut i = 0;
-            while i < affected.len() {
+            for i in 0..affected.len() {
                 let a = affected[i] as usize;
-                i += 1;
-                for &c in &self.children[a] {
-                    if self.mark[c as usize] != epoch && !self.cols[c as usize].top {
-                        self.mark[c as usize] = epoch;
-                        affected.push(c);
+                for ci in 0..self.children[a].len() {
+                    let c = self.children[a][ci] as usize;
+                    if self.mark[c] != epoch && !self.cols[c].top {
+                        self.refreshed += self.ensure_fresh(c, true) - 1;
+                        stats.split += 1;
                     }
                 }
             }
@@ -629,6 +698,7 @@ impl Incremental {
             }
         }
         stats.factor_entries = self.factor_entries;
+        stats.refreshed = std::mem::take(&mut self.refreshed);
         stats.seconds = t.elapsed().as_secs_f64();
         Ok(stats)
     }
@@ -641,6 +711,103 @@ impl Incremental {
             buf.push((g, off));
             off += self.dim[g as usize];
         }
+    }
+
+    /// Makes column `c`, the upper end of the unaffected lower part `P` of a run (`c` and the
+    /// chain of run members below it), the top of its own supernode: its update matrix is what
+    /// eliminating `P`'s subtree adds to `c`'s rows,
+    /// `U = Σ (the update matrices of P's other children, on those rows) − L_rP L_rPᵀ`,
+    /// `L_rP` the rows of `P`'s columns at `c`'s rows (the last rows of each member's panel,
+    /// the members sharing one structure), and its right-hand side `u = Σ u_child − L_rP y_P`.
+    /// That is `O(s² |P|)` against the `O(|P|² m)` of eliminating `P` again. The update
+    /// matrices of `P`'s other children must be fresh (see [`Self::ensure_fresh`]); this
+    /// also recomputes a stale top's.
+    fn compute_update(&mut self, c: usize) {
+        let mut members = vec![c];
+        while let Some(&ch) = self.children[*members.last().expect("c")]
+            .iter()
+            .find(|&&ch| !self.cols[ch as usize].top)
+        {
+            members.push(ch as usize);
+        }
+        let mut rowmap = std::mem::take(&mut self.rowmap);
+        rowmap.resize(self.dim.len(), NONE);
+        let mut s = 0;
+        for &r in &self.cols[c].rows {
+            rowmap[r as usize] = s as u32;
+            s += self.dim[r as usize];
+        }
+        let mut update = vec![0.0; s * s];
+        let mut u = vec![0.0; s];
+        // The other children's update matrices, where both rows are `c`'s rows (their other
+        // rows are members of `P`).
+        let mut smap: Vec<usize> = Vec::new();
+        for &a in &members {
+            for &ch in &self.children[a] {
+                let col = &self.cols[ch as usize];
+                if !col.top {
+                    continue;
+                }
+                smap.clear();
+                for &rb in &col.rows {
+                    let t = rowmap[rb as usize];
+                    let d = self.dim[rb as usize];
+                    if t == NONE {
+                        smap.extend(std::iter::repeat_n(usize::MAX, d));
+                    } else {
+                        smap.extend(t as usize..t as usize + d);
+                    }
+                }
+                let sc = smap.len();
+                for (&t, &v) in smap.iter().zip(&col.u) {
+                    if t != usize::MAX {
+                        u[t] += v;
+                    }
+                }
+                for jj in 0..sc {
+                    let tc = smap[jj];
+                    if tc == usize::MAX {
+                        continue;
+                    }
+                    let seg = &col.update[jj * sc + jj..(jj + 1) * sc];
+                    for (&tr, &v) in smap[jj..].iter().zip(seg) {
+                        if tr == usize::MAX {
+                            continue;
+                        }
+                        let (r, cc) = if tr >= tc { (tr, tc) } else { (tc, tr) };
+                        update[cc * s + r] += v;
+                    }
+                }
+            }
+        }
+        for &r in &self.cols[c].rows {
+            rowmap[r as usize] = NONE;
+        }
+        self.rowmap = rowmap;
+        // −L_rP L_rPᵀ and −L_rP y_P, from the members' columns gathered side by side.
+        let k: usize = members.iter().map(|&a| self.dim[a]).sum();
+        let mut g = Vec::with_capacity(s * k);
+        let mut y = Vec::with_capacity(k);
+        for &a in &members {
+            let col = &self.cols[a];
+            for t in 0..self.dim[a] {
+                g.extend_from_slice(&col.panel[(t + 1) * col.m - s..(t + 1) * col.m]);
+            }
+            y.extend_from_slice(&col.y);
+        }
+        front::subtract_gram(&g, s, k, &mut update);
+        for (t, &yt) in y.iter().enumerate() {
+            for (x, &l) in u.iter_mut().zip(&g[t * s..(t + 1) * s]) {
+                *x -= l * yt;
+            }
+        }
+        self.update_entries += update.len();
+        self.update_entries -= self.cols[c].update.len();
+        let col = &mut self.cols[c];
+        col.update = update;
+        col.u = u;
+        col.top = true;
+        col.stale = false;
     }
 
     /// Eliminates the affected columns again (the marks of `epoch` flag them), in a fresh
@@ -667,6 +834,9 @@ impl Incremental {
                     orphans.push(c);
                 }
             }
+        }
+        for &o in &orphans {
+            self.refreshed += self.ensure_fresh(o as usize, false);
         }
         // The block graph of the affected part: edges among affected vertices, and a clique
         // on the rows of each orphan (its update matrix couples them).
@@ -797,19 +967,17 @@ impl Incremental {
                 m += self.dim[a];
             }
             let ds = m;
-            let mut top_offs = Vec::with_capacity(top_rows.len());
             for &v in &top_rows {
-                top_offs.push(m);
                 rowmap[v as usize] = m as u32;
                 m += self.dim[v as usize];
             }
             // The frontal matrix: its first `ds` columns (`m × ds`, column-major, becoming the
-            // panels of `L`), its trailing `s × s` part as a packed lower triangle (becoming the
-            // update matrix in place), and its right-hand side.
+            // panels of `L`), its trailing `s × s` part (column-major, lower triangle; becoming
+            // the update matrix in place), and its right-hand side.
             let s = m - ds;
             self.last_front_entries += m * m;
             let mut front = vec![0.0; m * ds];
-            let mut update = vec![0.0; s * (s + 1) / 2];
+            let mut update = vec![0.0; s * s];
             let mut rhs = vec![0.0; m];
             // H: the cached local systems of the edges at each member, into its columns.
             for (mi, &a) in members.iter().enumerate() {
@@ -868,9 +1036,9 @@ impl Incremental {
                 } else {
                     &self.cols[c as usize]
                 };
-                // The child's scalar rows in the front. U's lower triangle is stored packed,
-                // in the child's row order; an entry that lands above the front's diagonal
-                // (an orphan's rows keep their old order) is added transposed.
+                // The child's scalar rows in the front. U's lower triangle is in the child's row
+                // order; an entry that lands above the front's diagonal (an orphan's rows keep
+                // their old order) is added transposed.
                 smap.clear();
                 for &rb in &col.rows {
                     let t = rowmap[rb as usize] as usize;
@@ -881,16 +1049,13 @@ impl Incremental {
                 }
                 let sc = smap.len();
                 let monotone = smap.windows(2).all(|w| w[0] < w[1]);
-                let mut p = 0;
                 for jj in 0..sc {
                     let tc = smap[jj];
-                    let seg = &col.update[p..p + sc - jj];
-                    p += sc - jj;
+                    let seg = &col.update[jj * sc + jj..(jj + 1) * sc];
                     let rows_j = &smap[jj..];
                     if monotone && tc >= ds {
-                        // Packed column `tc − ds` of the trailing part, from its diagonal.
-                        let base = packed_start(s, tc - ds) - (tc - ds);
-                        let dst = &mut update[base..];
+                        // Column `tc − ds` of the trailing part.
+                        let dst = &mut update[(tc - ds) * s..(tc - ds + 1) * s];
                         for (&tr, &v) in rows_j.iter().zip(seg) {
                             dst[tr - ds] += v;
                         }
@@ -905,7 +1070,7 @@ impl Incremental {
                             if c < ds {
                                 front[c * m + r] += v;
                             } else {
-                                update[packed_start(s, c - ds) + r - c] += v;
+                                update[(c - ds) * s + r - ds] += v;
                             }
                         }
                     }
@@ -918,36 +1083,27 @@ impl Incremental {
                 rowmap[v as usize] = NONE;
             }
             let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
-            if let Err(c) = panel_llt(&mut front, m, ds, epsilon) {
+            // The panel becomes `L`'s columns, the trailing part `F_rr − L_r L_rᵀ` (the update
+            // matrix).
+            if let Err(c) = front::eliminate(&mut front, m, ds, &mut update, epsilon) {
                 self.rowmap = rowmap;
                 let mi = member_off.partition_point(|&o| o <= c) - 1;
                 return Err(SolverError::NotPositiveDefinite {
                     column: Some(members[mi]),
                 });
             }
+            // Forward substitution by columns (contiguous in the panel; by rows it would stride
+            // over the whole front): `y = L₁₁⁻¹ f₁` in the first `ds` entries, and the update
+            // matrix's right-hand side `u = f_r − L_r y` in the rest.
             for c in 0..ds {
-                let mut v = rhs[c];
-                for t in 0..c {
-                    v -= front[t * m + c] * rhs[t];
+                let col = &front[c * m..(c + 1) * m];
+                let yc = rhs[c] / col[c];
+                rhs[c] = yc;
+                for (x, &l) in rhs[c + 1..].iter_mut().zip(&col[c + 1..]) {
+                    *x -= l * yc;
                 }
-                rhs[c] = v / front[c * m + c];
             }
-            // The update matrix U = F_rr − L_r L_rᵀ (its lower triangle) and its right-hand
-            // side u = f_r − L_r y.
-            let mut u = vec![0.0; s];
-            for (i, ui) in u.iter_mut().enumerate() {
-                let mut acc = rhs[ds + i];
-                for t in 0..ds {
-                    acc -= front[t * m + ds + i] * rhs[t];
-                }
-                *ui = acc;
-            }
-            match ds {
-                2 => update_lower::<2>(&front, m, s, &mut update),
-                3 => update_lower::<3>(&front, m, s, &mut update),
-                6 => update_lower::<6>(&front, m, s, &mut update),
-                _ => update_lower_dyn(&front, m, ds, s, &mut update),
-            }
+            let u = rhs[ds..].to_vec();
             // One column per member: its rows are the later members and the run's rows.
             let last = members.len() - 1;
             let (mut update, mut u) = (Some(update), Some(u));
@@ -955,11 +1111,6 @@ impl Incremental {
                 let (da, o) = (self.dim[a], member_off[mi]);
                 let mut rows: Vec<u32> = members[mi + 1..].iter().map(|&v| v as u32).collect();
                 rows.extend_from_slice(&top_rows);
-                let offs: Vec<u32> = member_off[mi + 1..]
-                    .iter()
-                    .chain(&top_offs)
-                    .map(|&x| (x - o) as u32)
-                    .collect();
                 let mi_m = m - o;
                 let mut panel = Vec::with_capacity(mi_m * da);
                 for c in 0..da {
@@ -971,7 +1122,6 @@ impl Incremental {
                 let top = mi == last;
                 new_cols.push(Column {
                     rows,
-                    offs,
                     m: mi_m,
                     panel,
                     y: rhs[o..o + da].to_vec(),
@@ -986,6 +1136,7 @@ impl Incremental {
                         Vec::new()
                     },
                     top,
+                    stale: false,
                 });
             }
             r0 = r1 + 1;
@@ -1068,6 +1219,17 @@ impl Incremental {
         let d = self.dim[v];
         let col = &self.cols[v];
         let m = col.m;
+        // The row blocks' Δ, gathered in panel order (the row blocks are consecutive from row
+        // `d`), so each column's sum is one contiguous dot product.
+        let mut xr = std::mem::take(&mut self.gather);
+        xr.clear();
+        for &r in &col.rows {
+            push_block(
+                &mut xr,
+                &self.delta[self.doff[r as usize]..][..self.dim[r as usize]],
+            );
+        }
+        debug_assert_eq!(xr.len(), m - d);
         let mut x = [0.0f64; 16];
         let mut heap;
         let x: &mut [f64] = if d <= 16 {
@@ -1076,19 +1238,10 @@ impl Incremental {
             heap = vec![0.0; d];
             &mut heap
         };
-        x.copy_from_slice(&col.y);
-        for (bj, &r) in col.rows.iter().enumerate() {
-            let (o, dr) = (col.offs[bj] as usize, self.dim[r as usize]);
-            let dr_delta = &self.delta[self.doff[r as usize]..][..dr];
-            for (c, xc) in x.iter_mut().enumerate() {
-                let l = &col.panel[c * m + o..][..dr];
-                let mut acc = 0.0;
-                for (&a, &b) in l.iter().zip(dr_delta) {
-                    acc += a * b;
-                }
-                *xc -= acc;
-            }
+        for (c, xc) in x.iter_mut().enumerate() {
+            *xc = col.y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
         }
+        self.gather = xr;
         for c in (0..d).rev() {
             let mut s = x[c];
             for i in c + 1..d {
@@ -1160,81 +1313,45 @@ pub enum IncrementalError {
     },
 }
 
-/// Cholesky of the leading `d × d` block of an `m × d` column-major panel and the solve of
-/// the rows below it (`L_r = A_r L⁻ᵀ`), together, right-looking: each step scales one column
-/// and subtracts it from the later ones, contiguous over rows. Returns the local column of a
-/// pivot at or below `epsilon` (or not finite).
-fn panel_llt(panel: &mut [f64], m: usize, d: usize, epsilon: f64) -> Result<(), usize> {
-    for c in 0..d {
-        let v = panel[c * m + c];
-        // NaN fails `v > epsilon` too.
-        if v.is_nan() || v <= epsilon || v.is_infinite() {
-            return Err(c);
-        }
-        let p = v.sqrt();
-        let (left, right) = panel.split_at_mut((c + 1) * m);
-        let col = &mut left[c * m + c..];
-        col[0] = p;
-        let inv = 1.0 / p;
-        for x in &mut col[1..] {
-            *x *= inv;
-        }
-        let col = &*col;
-        for j in c + 1..d {
-            let ljc = col[j - c];
-            if ljc == 0.0 {
-                continue;
-            }
-            let dst = &mut right[(j - c - 1) * m + j..(j - c) * m];
-            for (x, &l) in dst.iter_mut().zip(&col[j - c..]) {
-                *x -= l * ljc;
-            }
+/// `Σ aᵢ bᵢ` with four independent partial sums, so the loop vectorizes (a single running sum
+/// is a chain of dependent additions the compiler may not reorder).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
         }
     }
-    Ok(())
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Start of packed column `j` of the lower triangle of an `s × s` matrix.
+/// Appends a vertex-sized block. For the dimensions of the shipped vertices the copy has a
+/// size known at compile time and is inlined: a `memcpy` call per block of 2 to 6 values
+/// costs more than the copy, and back-substitution and the row updates copy one per row block.
 #[inline]
-fn packed_start(s: usize, j: usize) -> usize {
-    j * (2 * s - j + 1) / 2
-}
-
-/// `U ← U − L_r L_rᵀ` on the packed lower triangle `update` (`s = m − D`), `L_r` the rows
-/// below the diagonal block of the `m × D` panel: fixed `D`, so the `D` products of each entry
-/// unroll and the loop over rows vectorizes.
-fn update_lower<const D: usize>(panel: &[f64], m: usize, s: usize, update: &mut [f64]) {
-    let mut start = 0;
-    for j in 0..s {
-        let mut lj = [0.0; D];
-        for (t, l) in lj.iter_mut().enumerate() {
-            *l = panel[t * m + D + j];
-        }
-        let cols: [&[f64]; D] = std::array::from_fn(|t| &panel[t * m + D + j..t * m + m]);
-        let out = &mut update[start..start + s - j];
-        start += s - j;
-        for (i, x) in out.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for t in 0..D {
-                acc += cols[t][i] * lj[t];
-            }
-            *x -= acc;
-        }
+fn push_block(dst: &mut Vec<f64>, src: &[f64]) {
+    match src.len() {
+        2 => dst.extend_from_slice(&<[f64; 2]>::try_from(src).expect("2")),
+        3 => dst.extend_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
+        6 => dst.extend_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
+        _ => dst.extend_from_slice(src),
     }
 }
 
-/// [`update_lower`] for any number `d` of factored columns.
-fn update_lower_dyn(panel: &[f64], m: usize, d: usize, s: usize, update: &mut [f64]) {
-    let mut start = 0;
-    for j in 0..s {
-        let out = &mut update[start..start + s - j];
-        start += s - j;
-        for t in 0..d {
-            let l = &panel[t * m + d + j..t * m + m];
-            let ljt = l[0];
-            for (x, &li) in out.iter_mut().zip(l) {
-                *x -= li * ljt;
-            }
-        }
+/// Copies a vertex-sized block (`dst` and `src` of one length; see [`push_block`]).
+#[inline]
+fn copy_block(dst: &mut [f64], src: &[f64]) {
+    match src.len() {
+        2 => dst.copy_from_slice(&<[f64; 2]>::try_from(src).expect("2")),
+        3 => dst.copy_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
+        6 => dst.copy_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
+        _ => dst.copy_from_slice(src),
     }
 }
