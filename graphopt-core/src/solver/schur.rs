@@ -293,7 +293,32 @@ impl Schur {
         let (points, pair_block, t_values) = (&self.points, &self.pair_block, &self.t_values);
         let order = &self.product_order;
         let products = |(blocks, offset, out): (std::ops::Range<usize>, usize, &mut [f64])| {
-            let run = Products {
+            // The whole loop is inlined into the target-feature context (`vectorize`), so
+            // that the AVX2 intrinsics inline too. (The call is written out twice on purpose:
+            // a struct of these arguments with an `#[inline(always)]` method, called from the
+            // closure, was not inlined there, and the intrinsics became calls: 8x slower.)
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                return simd.vectorize(
+                    #[inline(always)]
+                    || {
+                        pair_products::<C, P>(
+                            Kernel::Fma(simd),
+                            points,
+                            order,
+                            pair_block,
+                            t_values,
+                            pattern,
+                            values,
+                            blocks,
+                            offset,
+                            out,
+                        )
+                    },
+                );
+            }
+            pair_products::<C, P>(
+                Kernel::Plain,
                 points,
                 order,
                 pair_block,
@@ -301,18 +326,9 @@ impl Schur {
                 pattern,
                 values,
                 blocks,
-                first: offset,
-            };
-            // The whole loop is inlined into the target-feature context (`vectorize`), so
-            // that the AVX2 intrinsics inline too.
-            #[cfg(target_arch = "x86_64")]
-            if let Some(simd) = pulp::x86::V3::try_new() {
-                return simd.vectorize(
-                    #[inline(always)]
-                    || run.add_into::<C, P>(Kernel::Fma(simd), out),
-                );
-            }
-            run.add_into::<C, P>(Kernel::Plain, out)
+                offset,
+                out,
+            )
         };
         if threads > 1 {
             use rayon::prelude::*;
@@ -824,65 +840,52 @@ fn spd_inverse<const P: usize>(v: &[[f64; P]; P]) -> Option<[[f64; P]; P]> {
     inv.iter().flatten().all(|x| x.is_finite()).then_some(inv)
 }
 
-/// What the camera-pair products of a range of `S`'s block columns read.
-struct Products<'a> {
-    points: &'a [Point],
-    order: &'a [u32],
-    pair_block: &'a [u32],
-    t_values: &'a [f64],
-    pattern: &'a BlockPattern,
-    values: &'a [f64],
+/// `T_a W_bᵀ` summed into the `C × C` block `(a, b)` of `out` for every camera pair `a ≤ b`
+/// of every point whose block column `b` is in `blocks`; `out` holds the blocks of those
+/// block columns, the first being block `first` of `S`'s pattern. `out` is zeroed first.
+///
+/// Each column of a product is one fixed-size `C`-vector `T_a W_b[cb, :]ᵀ` computed in
+/// registers and added once (rather than one pass over the column per point dimension).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_products<const C: usize, const P: usize>(
+    kernel: Kernel,
+    points: &[Point],
+    order: &[u32],
+    pair_block: &[u32],
+    t_values: &[f64],
+    pattern: &BlockPattern,
+    values: &[f64],
     blocks: std::ops::Range<usize>,
     first: usize,
-}
-
-impl Products<'_> {
-    /// `T_a W_bᵀ` summed into the `C × C` block `(a, b)` of `out` for every camera pair
-    /// `a ≤ b` of every point whose block column `b` is in `blocks`; `out` holds the blocks of
-    /// those block columns, the first being block `first` of `S`'s pattern. `out` is zeroed
-    /// first.
-    ///
-    /// Each column of a product is one fixed-size `C`-vector `T_a W_b[cb, :]ᵀ` computed in
-    /// registers and added once (rather than one pass over the column per point dimension).
-    #[inline(always)]
-    fn add_into<const C: usize, const P: usize>(&self, kernel: Kernel, out: &mut [f64]) {
-        let Self {
-            points,
-            order,
-            pair_block,
-            t_values,
-            pattern,
-            values,
-            ref blocks,
-            first,
-        } = *self;
-        out.iter_mut().for_each(|v| *v = 0.0);
-        for p in order.iter().map(|&i| &points[i as usize]) {
-            let cameras = &p.cameras;
-            let y0 = cameras.partition_point(|&(a, _)| a < blocks.start);
-            let y1 = cameras.partition_point(|&(a, _)| a < blocks.end);
-            if y0 == y1 {
-                continue;
-            }
-            let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
-            // T of the point's cameras, each C × P by columns: a column of a product is a sum
-            // of `P` scaled columns, vectorized over its rows.
-            let ts = t_values[p.t_base..p.t_base + y1 * C * P].chunks_exact(C * P);
-            for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
-                // W_b by rows: column k of the point holds camera b's C rows at offset wb.
-                let mut w = [[0.0; P]; C];
-                for (k, &col) in cols.iter().enumerate() {
-                    for (wr, v) in w.iter_mut().zip(&values[col + wb..col + wb + C]) {
-                        wr[k] = *v;
-                    }
+    out: &mut [f64],
+) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for p in order.iter().map(|&i| &points[i as usize]) {
+        let cameras = &p.cameras;
+        let y0 = cameras.partition_point(|&(a, _)| a < blocks.start);
+        let y1 = cameras.partition_point(|&(a, _)| a < blocks.end);
+        if y0 == y1 {
+            continue;
+        }
+        let cols: [usize; P] = std::array::from_fn(|c| pattern.col_ptr[p.start + c]);
+        // T of the point's cameras, each C × P by columns: a column of a product is a sum
+        // of `P` scaled columns, vectorized over its rows.
+        let ts = t_values[p.t_base..p.t_base + y1 * C * P].chunks_exact(C * P);
+        for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
+            // W_b by rows: column k of the point holds camera b's C rows at offset wb.
+            let mut w = [[0.0; P]; C];
+            for (k, &col) in cols.iter().enumerate() {
+                for (wr, v) in w.iter_mut().zip(&values[col + wb..col + wb + C]) {
+                    wr[k] = *v;
                 }
-                let pair0 = p.pair_start + y * (y + 1) / 2;
-                for (x, t) in ts.clone().enumerate().take(y + 1) {
-                    let block = (pair_block[pair0 + x] as usize - first) * C * C;
-                    let block = &mut out[block..block + C * C];
-                    for (column, w) in block.chunks_exact_mut(C).zip(&w) {
-                        kernel.add_product::<C, P>(column, t, w);
-                    }
+            }
+            let pair0 = p.pair_start + y * (y + 1) / 2;
+            for (x, t) in ts.clone().enumerate().take(y + 1) {
+                let block = (pair_block[pair0 + x] as usize - first) * C * C;
+                let block = &mut out[block..block + C * C];
+                for (column, w) in block.chunks_exact_mut(C).zip(&w) {
+                    kernel.add_product::<C, P>(column, t, w);
                 }
             }
         }
