@@ -580,9 +580,13 @@ impl LinearSolver for Schur {
                 }
             }
         }
-        self.product_order = (0..self.points.len() as u32).collect();
-        let first_camera = |i: &u32| self.points[*i as usize].cameras.first().map(|c| c.0);
-        self.product_order.sort_by_key(first_camera);
+        // Only the fixed-size products visit the points in this order.
+        self.product_order.clear();
+        if fixed {
+            self.product_order.extend(0..self.points.len() as u32);
+            let first_camera = |i: &u32| self.points[*i as usize].cameras.first().map(|c| c.0);
+            self.product_order.sort_by_key(first_camera);
+        }
         self.s_blocks = match self.uniform {
             Some((c, _)) if fixed => vec![0.0; s.block_row_idx.len() * c * c],
             _ => Vec::new(),
