@@ -86,6 +86,25 @@ impl UserSE2 {
     }
 }
 
+/// The same edge on block-sparse jets (`jacobian = "autodiff-sparse"`).
+#[derive(Clone, Debug, Edge)]
+#[edge(vertices(VertexSE2, VertexSE2), dim = 3, error = Self::residual, jacobian = "autodiff-sparse")]
+struct UserSE2Sparse {
+    #[edge(ids)]
+    ids: (VertexId<VertexSE2>, VertexId<VertexSE2>),
+    #[edge(measurement)]
+    z: EdgeSE2,
+    #[edge(information)]
+    info: Matrix3<f64>,
+}
+
+impl UserSE2Sparse {
+    #[inline(always)]
+    fn residual<T: Real>(&self, a: &GenericSE2<T>, b: &GenericSE2<T>) -> SVector<T, 3> {
+        self.z.residual(a, b)
+    }
+}
+
 /// The same edge with `jacobian = "numeric"`.
 #[derive(Clone, Debug, Edge)]
 #[edge(vertices(VertexSE2, VertexSE2), dim = 3, error = Self::residual, jacobian = "numeric")]
@@ -171,6 +190,14 @@ fn edge_se2_autodiff_matches_analytic_and_numeric() {
         let (e_user, j_user) = user.linearize((&vi, &vj));
         assert!((e_user - e_ad).abs().max() < 1e-12);
         assert!(rel_diff(&j_user, &j_ad) < 1e-14, "{j_user}{j_ad}");
+        let sparse = UserSE2Sparse {
+            ids: (ai, aj),
+            z: shipped.clone(),
+            info,
+        };
+        let (e_sparse, j_sparse) = sparse.linearize((&vi, &vj));
+        assert_eq!(e_sparse, e_user);
+        assert!(rel_diff(&j_sparse, &j_user) < 1e-14, "{j_sparse}{j_user}");
         let (e_num, j_num) = numeric_mode.linearize((&vi, &vj));
         assert!((e_num - e_ad).abs().max() < 1e-12);
         check(&j_an, &j_ad, &j_num);
@@ -259,20 +286,20 @@ fn seeded_lifts_match_the_generic_default() {
         let p = rng.pose();
         let v = VertexSE2::new(p.0, p.1, p.2);
         let (a, b) = (
-            v.lift_seeded::<7, 3>(2),
-            lift_seeded_default::<_, 7, 3>(&v, 2),
+            v.lift_seeded::<7, 3, true>(2),
+            lift_seeded_default::<_, 7, 3, true>(&v, 2),
         );
         for (x, y) in a.to_vector().iter().zip(b.to_vector().iter()) {
             assert_eq!(x.re, y.re);
-            assert_eq!(x.eps, y.eps);
+            assert_eq!(x.eps(), y.eps());
         }
         let q = VertexPointXY::new(p.0, p.1);
         let (a, b) = (
-            q.lift_seeded::<4, 2>(1),
-            lift_seeded_default::<_, 4, 2>(&q, 1),
+            q.lift_seeded::<4, 2, true>(1),
+            lift_seeded_default::<_, 4, 2, true>(&q, 1),
         );
         for (x, y) in a.iter().zip(b.iter()) {
-            assert_eq!((x.re, x.eps), (y.re, y.eps));
+            assert_eq!((x.re, x.eps()), (y.re, y.eps()));
         }
     }
 }

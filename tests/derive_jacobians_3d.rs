@@ -404,16 +404,16 @@ fn edge_bal_projection_autodiff_matches_analytic_and_numeric() {
 }
 
 /// Largest difference, relative to `max(1, |value|)`, between two jets' values and lanes.
-fn jet_diff<const N: usize>(a: &Jet<N>, b: &Jet<N>) -> f64 {
+fn jet_diff<const N: usize>(a: &Jet<N, true>, b: &Jet<N, true>) -> f64 {
     let scale = b.re.abs().max(1.0);
-    a.eps
+    a.eps()
         .iter()
-        .zip(&b.eps)
+        .zip(b.eps())
         .fold((a.re - b.re).abs(), |m, (x, y)| m.max((x - y).abs()))
         / scale
 }
 
-fn se3_jet_diff<const N: usize>(a: &GenericSE3<Jet<N>>, b: &GenericSE3<Jet<N>>) -> f64 {
+fn se3_jet_diff<const N: usize>(a: &GenericSE3<Jet<N, true>>, b: &GenericSE3<Jet<N, true>>) -> f64 {
     let (ta, tb) = (a.translation(), b.translation());
     let (qa, qb) = (quat_coords(a.rotation()), quat_coords(b.rotation()));
     (0..3)
@@ -433,28 +433,28 @@ fn seeded_lifts_match_the_generic_default() {
         let x = rng.pose();
         let v = VertexSE3(x);
         let d = se3_jet_diff(
-            &v.lift_seeded::<14, 6>(5),
-            &lift_seeded_default::<_, 14, 6>(&v, 5),
+            &v.lift_seeded::<14, 6, true>(5),
+            &lift_seeded_default::<_, 14, 6, true>(&v, 5),
         );
         worst = worst.max(d);
         let e = VertexSE3Expmap(x);
         let d = se3_jet_diff(
-            &e.lift_seeded::<14, 6>(5),
-            &lift_seeded_default::<_, 14, 6>(&e, 5),
+            &e.lift_seeded::<14, 6, true>(5),
+            &lift_seeded_default::<_, 14, 6, true>(&e, 5),
         );
         worst = worst.max(d);
         let p = VertexPointXYZ(x.translation());
         let (a, b) = (
-            p.lift_seeded::<5, 3>(2),
-            lift_seeded_default::<_, 5, 3>(&p, 2),
+            p.lift_seeded::<5, 3, true>(2),
+            lift_seeded_default::<_, 5, 3, true>(&p, 2),
         );
         worst = worst.max((0..3).map(|i| jet_diff(&a[i], &b[i])).fold(0.0, f64::max));
 
         let r = so3_log_f64(&rng.rotation()) * 0.95;
         let c = VertexBalCamera::new(r, x.translation(), 500.0, 0.1, 0.01);
         let (a, b) = (
-            c.lift_seeded::<12, 9>(3),
-            lift_seeded_default::<_, 12, 9>(&c, 3),
+            c.lift_seeded::<12, 9, true>(3),
+            lift_seeded_default::<_, 12, 9, true>(&c, 3),
         );
         let mut d = 0.0f64;
         for i in 0..3 {

@@ -222,17 +222,16 @@ macro_rules! forward_real {
     )*};
 }
 
-impl<const N: usize> Real for Jet<N> {
+impl<const N: usize, const S: bool> Real for Jet<N, S> {
     #[inline(always)]
     fn from_f64(x: f64) -> Self {
         Jet::constant(x)
     }
     #[inline(always)]
     fn with_value(self, v: f64) -> Self {
-        Jet {
-            re: v,
-            eps: self.eps,
-        }
+        let mut j = self;
+        j.re = v;
+        j
     }
     #[inline(always)]
     fn value(self) -> f64 {
@@ -327,9 +326,12 @@ pub trait AutoDiffVertex: Vertex + Lift {
     /// give the same value and lanes as the default, to rounding. The shipped types of
     /// `graphopt-types` do, and their tests compare the two.
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, offset: usize) -> Self::Lifted<Jet<N>> {
-        let mut x = self.lift::<Jet<N>>();
-        let delta: [Jet<N>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        offset: usize,
+    ) -> Self::Lifted<Jet<N, S>> {
+        let mut x = self.lift::<Jet<N, S>>();
+        let delta: [Jet<N, S>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
         Self::oplus_lifted(&mut x, &delta);
         x
     }
@@ -338,13 +340,13 @@ pub trait AutoDiffVertex: Vertex + Lift {
 /// [`AutoDiffVertex::lift_seeded`] through the generic default (`lift`, then `oplus_lifted`
 /// on seeded jets), whatever the type overrides: the reference that overrides are tested
 /// against.
-pub fn lift_seeded_default<V: AutoDiffVertex, const N: usize, const K: usize>(
+pub fn lift_seeded_default<V: AutoDiffVertex, const N: usize, const K: usize, const S: bool>(
     v: &V,
     offset: usize,
-) -> V::Lifted<Jet<N>> {
+) -> V::Lifted<Jet<N, S>> {
     const { assert!(K == V::DIM, "seed count differs from the vertex dimension") };
-    let mut x = v.lift::<Jet<N>>();
-    let delta: [Jet<N>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
+    let mut x = v.lift::<Jet<N, S>>();
+    let delta: [Jet<N, S>; K] = std::array::from_fn(|c| Jet::variable(0.0, offset + c));
     V::oplus_lifted(&mut x, &delta);
     x
 }
@@ -355,12 +357,12 @@ pub fn lift_seeded_default<V: AutoDiffVertex, const N: usize, const K: usize>(
 /// Used by `#[derive(Edge)]`-generated `linearize`, which names `N` and `K` as concrete
 /// constants.
 #[inline(always)]
-pub fn lift_perturbed<V: AutoDiffVertex, const N: usize, const K: usize>(
+pub fn lift_perturbed<V: AutoDiffVertex, const N: usize, const K: usize, const S: bool>(
     v: &V,
     offset: usize,
-) -> V::Lifted<Jet<N>> {
+) -> V::Lifted<Jet<N, S>> {
     const { assert!(K == V::DIM, "seed count differs from the vertex dimension") };
-    v.lift_seeded::<N, K>(offset)
+    v.lift_seeded::<N, K, S>(offset)
 }
 
 /// The error and Jacobian of `f` at `a` by forward-mode autodiff, `f` being an error written
@@ -369,11 +371,11 @@ pub fn lift_perturbed<V: AutoDiffVertex, const N: usize, const K: usize>(
 /// What a hand-written [`Edge::linearize`](crate::Edge::linearize) calls to use autodiff, and
 /// what analytic Jacobians are tested against.
 #[inline(always)]
-pub fn jacobian1<A: AutoDiffVertex, const E: usize, const N: usize>(
+pub fn jacobian1<A: AutoDiffVertex, const E: usize, const N: usize, const S: bool>(
     a: &A,
-    f: impl FnOnce(&A::Lifted<Jet<N>>) -> SVector<Jet<N>, E>,
+    f: impl FnOnce(&A::Lifted<Jet<N, S>>) -> SVector<Jet<N, S>, E>,
 ) -> (SVector<f64, E>, SMatrix<f64, E, N>) {
-    let ja = lift_perturbed::<A, N, N>(a, 0);
+    let ja = lift_perturbed::<A, N, N, S>(a, 0);
     split_jets(&f(&ja))
 }
 
@@ -388,10 +390,11 @@ pub fn jacobian2<
     const DA: usize,
     const DB: usize,
     const N: usize,
+    const S: bool,
 >(
     a: &A,
     b: &B,
-    f: impl FnOnce(&A::Lifted<Jet<N>>, &B::Lifted<Jet<N>>) -> SVector<Jet<N>, E>,
+    f: impl FnOnce(&A::Lifted<Jet<N, S>>, &B::Lifted<Jet<N, S>>) -> SVector<Jet<N, S>, E>,
 ) -> (SVector<f64, E>, SMatrix<f64, E, N>) {
     const {
         assert!(
@@ -399,18 +402,18 @@ pub fn jacobian2<
             "lane count differs from the sum of the dimensions"
         )
     };
-    let ja = lift_perturbed::<A, N, DA>(a, 0);
-    let jb = lift_perturbed::<B, N, DB>(b, DA);
+    let ja = lift_perturbed::<A, N, DA, S>(a, 0);
+    let jb = lift_perturbed::<B, N, DB, S>(b, DA);
     split_jets(&f(&ja, &jb))
 }
 
 /// Splits a vector of jets into its value and its `E × N` Jacobian (row `r` = lanes of `e[r]`).
 #[inline(always)]
-pub fn split_jets<const E: usize, const N: usize>(
-    e: &SVector<Jet<N>, E>,
+pub fn split_jets<const E: usize, const N: usize, const S: bool>(
+    e: &SVector<Jet<N, S>, E>,
 ) -> (SVector<f64, E>, SMatrix<f64, E, N>) {
     let value = SVector::<f64, E>::from_fn(|r, _| e[r].re);
-    let jac = SMatrix::<f64, E, N>::from_fn(|r, c| e[r].eps[c]);
+    let jac = SMatrix::<f64, E, N>::from_fn(|r, c| e[r].eps()[c]);
     (value, jac)
 }
 

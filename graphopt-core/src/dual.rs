@@ -1,6 +1,6 @@
 //! Forward-mode dual numbers ("jets") with a fixed number of derivative lanes, on the stack.
 //!
-//! A [`Jet<N>`] is `a + Σᵢ bᵢ εᵢ` with `εᵢ εⱼ = 0`: evaluating a function on jets whose lanes
+//! A [`Jet<N, S>`] is `a + Σᵢ bᵢ εᵢ` with `εᵢ εⱼ = 0`: evaluating a function on jets whose lanes
 //! are seeded with the unit vectors gives its value and its gradient in one pass,
 //! `f(x + ε) = f(x) + ∇f(x)·ε`. `#[derive(Edge)]` seeds one lane per tangent coordinate of the
 //! edge's vertices (`N` = the sum of their dimensions, a compile-time literal in the generated
@@ -21,11 +21,11 @@
 //!
 //! ## nalgebra
 //!
-//! `Jet<N>` is a nalgebra `Scalar` with `Zero`, `One` and closed `+ − × ÷` (also against
+//! `Jet<N, S>` is a nalgebra `Scalar` with `Zero`, `One` and closed `+ − × ÷` (also against
 //! `f64`), so fixed-size matrix arithmetic works: `Matrix2<Jet<6>> * Vector2<Jet<6>>`,
 //! `transpose`, `dot`, `cross`, scaling. The elementary functions (`sin`, `cos`, `atan2`,
 //! `sqrt`, `exp`, …) come from [`Real`](crate::autodiff::Real), implemented by both `f64` and
-//! `Jet<N>`, which is the bound user error functions are written against. `Jet` does not
+//! `Jet<N, S>`, which is the bound user error functions are written against. `Jet` does not
 //! implement simba's `RealField`: that trait requires implementing `SimdValue`'s `unsafe fn`s,
 //! and the workspace forbids `unsafe_code`. Decompositions (`try_inverse`, `norm`) are therefore
 //! unavailable on jet matrices; write them out (`v.dot(&v).sqrt()`).
@@ -41,125 +41,250 @@ use num_traits::{Num, One, Zero};
 ///
 /// Comparisons (`PartialEq`, `PartialOrd`) look at the value only, so code that branches on a
 /// jet takes the same path as the `f64` code.
+///
+/// ## Which lanes can be nonzero
+///
+/// A jet also records which pairs of lanes ("chunks", lanes `2c, 2c + 1`: one SSE register)
+/// may be nonzero; the others are exactly zero and no operation reads or computes them. An
+/// edge's jets start as its vertices' seeded lifts, each nonzero only on its own vertex's
+/// lanes, so that a product of a term of `Xᵢ` by a term of `Xⱼ` costs one product per lane,
+/// not two and a sum, and a term of `Xᵢ` alone touches none of `Xⱼ`'s lanes. Inside one
+/// inlined error function these masks are compile-time constants: the branches on them fold
+/// away, and what remains is the block-sparse arithmetic the edge's structure allows, written
+/// once for any `N`. The masks are only ever conservative (a set bit may cover zeros), so the
+/// lanes are those of a dense jet; beyond 128 lanes every chunk counts as nonzero.
 #[derive(Clone, Copy)]
-pub struct Jet<const N: usize> {
+pub struct Jet<const N: usize, const S: bool = false> {
     /// The value.
     pub re: f64,
-    /// The partial derivatives with respect to the `N` seeded inputs.
-    pub eps: [f64; N],
+    /// The partial derivatives with respect to the `N` seeded inputs (read with
+    /// [`Jet::eps`], written with [`Jet::new`], [`Jet::seeded`], [`Jet::set_lane`]).
+    eps: [f64; N],
+    /// Bit `c` set: lanes `2c, 2c + 1` may be nonzero; clear: both are zero.
+    nz: u64,
 }
 
-impl<const N: usize> Jet<N> {
+impl<const N: usize, const S: bool> Jet<N, S> {
+    /// Lanes per chunk of the nonzero mask: one SSE register, or one lane for jets of up to
+    /// six lanes (two 3-dimensional vertices: SE2 poses, points), whose chunks would
+    /// straddle the vertices. Finer chunks for larger jets unroll into code too large for
+    /// the masks to fold (measured: `EdgeSE3` 1284 instructions with pairs, 6762 with lanes).
+    const CHUNK: usize = if N <= 6 { 1 } else { 2 };
+    /// Number of chunks; above 64 the mask is not used (every chunk counts as nonzero).
+    const CHUNKS: usize = N.div_ceil(Self::CHUNK);
+    /// Whether the mask is used: block-sparse jets of at most 128 lanes.
+    const MASKED: bool = S && Self::CHUNKS <= 64;
+    /// The mask with every chunk set.
+    const ALL: u64 = if Self::CHUNKS >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << Self::CHUNKS) - 1
+    };
+
+    /// The mask bit of lane `i`.
+    #[inline(always)]
+    const fn bit(i: usize) -> u64 {
+        if Self::MASKED {
+            1u64 << (i / Self::CHUNK)
+        } else {
+            u64::MAX
+        }
+    }
+
     /// A constant: value `re`, zero derivatives.
     #[inline(always)]
     pub const fn constant(re: f64) -> Self {
-        Self { re, eps: [0.0; N] }
+        Self {
+            re,
+            eps: [0.0; N],
+            nz: 0,
+        }
+    }
+
+    /// A jet with these partials (every lane counted as possibly nonzero).
+    #[inline(always)]
+    pub const fn new(re: f64, eps: [f64; N]) -> Self {
+        Self {
+            re,
+            eps,
+            nz: Self::ALL,
+        }
     }
 
     /// The `i`-th input variable: value `re`, derivative `1` in lane `i`.
     #[inline(always)]
     pub fn variable(re: f64, i: usize) -> Self {
-        let mut eps = [0.0; N];
-        eps[i] = 1.0;
-        Self { re, eps }
+        let mut j = Self::constant(re);
+        j.set_lane(i, 1.0);
+        j
+    }
+
+    /// Value `re` with lanes `offset..offset + K` set to `lanes`, the others zero: a vertex's
+    /// seeded lift, whose mask covers its own lanes only.
+    #[inline(always)]
+    pub fn seeded<const K: usize>(re: f64, offset: usize, lanes: [f64; K]) -> Self {
+        let mut j = Self::constant(re);
+        for (k, l) in lanes.into_iter().enumerate() {
+            j.set_lane(offset + k, l);
+        }
+        j
+    }
+
+    /// Sets lane `i` to `v` (and marks its chunk as possibly nonzero).
+    #[inline(always)]
+    pub fn set_lane(&mut self, i: usize, v: f64) {
+        self.eps[i] = v;
+        self.nz |= Self::bit(i);
+    }
+
+    /// The partial derivatives.
+    #[inline(always)]
+    pub fn eps(&self) -> &[f64; N] {
+        &self.eps
     }
 
     /// `f(self)` given `f(re)` and `f'(re)`: the chain rule on every lane.
     #[inline(always)]
     pub fn chain(self, f: f64, df: f64) -> Self {
-        let mut eps = self.eps;
-        for e in &mut eps {
-            *e *= df;
+        let mut eps = [0.0; N];
+        if !Self::MASKED {
+            for i in 0..N {
+                eps[i] = self.eps[i] * df;
+            }
+            return Self {
+                re: f,
+                eps,
+                nz: self.nz,
+            };
         }
-        Self { re: f, eps }
+        for c in 0..Self::CHUNKS {
+            if self.nz >> c & 1 != 0 {
+                for i in c * Self::CHUNK..N.min(c * Self::CHUNK + Self::CHUNK) {
+                    eps[i] = self.eps[i] * df;
+                }
+            }
+        }
+        Self {
+            re: f,
+            eps,
+            nz: self.nz,
+        }
     }
 
     /// `f(self, other)` given its value and partials `∂f/∂self`, `∂f/∂other`.
     #[inline(always)]
     pub fn chain2(self, other: Self, f: f64, dfa: f64, dfb: f64) -> Self {
         let mut eps = [0.0; N];
-        for i in 0..N {
-            eps[i] = dfa * self.eps[i] + dfb * other.eps[i];
+        if !Self::MASKED {
+            for i in 0..N {
+                eps[i] = dfa * self.eps[i] + dfb * other.eps[i];
+            }
+            return Self {
+                re: f,
+                eps,
+                nz: self.nz | other.nz,
+            };
         }
-        Self { re: f, eps }
+        for c in 0..Self::CHUNKS {
+            let (a, b) = (self.nz >> c & 1 != 0, other.nz >> c & 1 != 0);
+            let lanes = c * Self::CHUNK..N.min(c * Self::CHUNK + Self::CHUNK);
+            if a && b {
+                for i in lanes {
+                    eps[i] = dfa * self.eps[i] + dfb * other.eps[i];
+                }
+            } else if a {
+                for i in lanes {
+                    eps[i] = dfa * self.eps[i];
+                }
+            } else if b {
+                for i in lanes {
+                    eps[i] = dfb * other.eps[i];
+                }
+            }
+        }
+        Self {
+            re: f,
+            eps,
+            nz: self.nz | other.nz,
+        }
     }
 
     /// Sine.
-    #[inline]
+    #[inline(always)]
     pub fn sin(self) -> Self {
         let (s, c) = self.re.sin_cos();
         self.chain(s, c)
     }
     /// Cosine.
-    #[inline]
+    #[inline(always)]
     pub fn cos(self) -> Self {
         let (s, c) = self.re.sin_cos();
         self.chain(c, -s)
     }
     /// Sine and cosine, sharing one evaluation.
-    #[inline]
+    #[inline(always)]
     pub fn sin_cos(self) -> (Self, Self) {
         let (s, c) = self.re.sin_cos();
         (self.chain(s, c), self.chain(c, -s))
     }
     /// Tangent.
-    #[inline]
+    #[inline(always)]
     pub fn tan(self) -> Self {
         let t = self.re.tan();
         self.chain(t, 1.0 + t * t)
     }
     /// Arcsine.
-    #[inline]
+    #[inline(always)]
     pub fn asin(self) -> Self {
         self.chain(self.re.asin(), 1.0 / (1.0 - self.re * self.re).sqrt())
     }
     /// Arccosine.
-    #[inline]
+    #[inline(always)]
     pub fn acos(self) -> Self {
         self.chain(self.re.acos(), -1.0 / (1.0 - self.re * self.re).sqrt())
     }
     /// Arctangent.
-    #[inline]
+    #[inline(always)]
     pub fn atan(self) -> Self {
         self.chain(self.re.atan(), 1.0 / (1.0 + self.re * self.re))
     }
     /// Four-quadrant arctangent of `self / x` (`self` is `y`).
-    #[inline]
+    #[inline(always)]
     pub fn atan2(self, x: Self) -> Self {
         let d = self.re * self.re + x.re * x.re;
         self.chain2(x, self.re.atan2(x.re), x.re / d, -self.re / d)
     }
     /// Square root.
-    #[inline]
+    #[inline(always)]
     pub fn sqrt(self) -> Self {
         let s = self.re.sqrt();
         self.chain(s, 0.5 / s)
     }
     /// Reciprocal `1 / self`.
-    #[inline]
+    #[inline(always)]
     pub fn recip(self) -> Self {
         let inv = 1.0 / self.re;
         self.chain(inv, -inv * inv)
     }
     /// Cube root.
-    #[inline]
+    #[inline(always)]
     pub fn cbrt(self) -> Self {
         let c = self.re.cbrt();
         self.chain(c, 1.0 / (3.0 * c * c))
     }
     /// Exponential.
-    #[inline]
+    #[inline(always)]
     pub fn exp(self) -> Self {
         let e = self.re.exp();
         self.chain(e, e)
     }
     /// Natural logarithm.
-    #[inline]
+    #[inline(always)]
     pub fn ln(self) -> Self {
         self.chain(self.re.ln(), 1.0 / self.re)
     }
     /// Integer power.
-    #[inline]
+    #[inline(always)]
     pub fn powi(self, n: i32) -> Self {
         if n == 0 {
             return Self::constant(1.0);
@@ -167,28 +292,28 @@ impl<const N: usize> Jet<N> {
         self.chain(self.re.powi(n), n as f64 * self.re.powi(n - 1))
     }
     /// Real power with a constant exponent.
-    #[inline]
+    #[inline(always)]
     pub fn powf(self, n: f64) -> Self {
         self.chain(self.re.powf(n), n * self.re.powf(n - 1.0))
     }
     /// Hyperbolic sine.
-    #[inline]
+    #[inline(always)]
     pub fn sinh(self) -> Self {
         self.chain(self.re.sinh(), self.re.cosh())
     }
     /// Hyperbolic cosine.
-    #[inline]
+    #[inline(always)]
     pub fn cosh(self) -> Self {
         self.chain(self.re.cosh(), self.re.sinh())
     }
     /// Hyperbolic tangent.
-    #[inline]
+    #[inline(always)]
     pub fn tanh(self) -> Self {
         let t = self.re.tanh();
         self.chain(t, 1.0 - t * t)
     }
     /// Absolute value (derivative `sign(re)`, `0` at `0`).
-    #[inline]
+    #[inline(always)]
     pub fn abs(self) -> Self {
         let s = if self.re > 0.0 {
             1.0
@@ -200,7 +325,7 @@ impl<const N: usize> Jet<N> {
         self.chain(self.re.abs(), s)
     }
     /// `√(self² + other²)`.
-    #[inline]
+    #[inline(always)]
     pub fn hypot(self, other: Self) -> Self {
         let h = self.re.hypot(other.re);
         if h == 0.0 {
@@ -210,37 +335,37 @@ impl<const N: usize> Jet<N> {
     }
 }
 
-impl<const N: usize> Default for Jet<N> {
+impl<const N: usize, const S: bool> Default for Jet<N, S> {
     fn default() -> Self {
         Self::constant(0.0)
     }
 }
 
-impl<const N: usize> From<f64> for Jet<N> {
+impl<const N: usize, const S: bool> From<f64> for Jet<N, S> {
     fn from(re: f64) -> Self {
         Self::constant(re)
     }
 }
 
-impl<const N: usize> PartialEq for Jet<N> {
+impl<const N: usize, const S: bool> PartialEq for Jet<N, S> {
     fn eq(&self, other: &Self) -> bool {
         self.re == other.re
     }
 }
 
-impl<const N: usize> PartialOrd for Jet<N> {
+impl<const N: usize, const S: bool> PartialOrd for Jet<N, S> {
     fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
         self.re.partial_cmp(&other.re)
     }
 }
 
-impl<const N: usize> fmt::Debug for Jet<N> {
+impl<const N: usize, const S: bool> fmt::Debug for Jet<N, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "Jet({:?}, {:?})", self.re, self.eps)
     }
 }
 
-impl<const N: usize> fmt::Display for Jet<N> {
+impl<const N: usize, const S: bool> fmt::Display for Jet<N, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.re)?;
         for (i, e) in self.eps.iter().enumerate() {
@@ -252,7 +377,7 @@ impl<const N: usize> fmt::Display for Jet<N> {
     }
 }
 
-impl<const N: usize> Neg for Jet<N> {
+impl<const N: usize, const S: bool> Neg for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
@@ -260,31 +385,23 @@ impl<const N: usize> Neg for Jet<N> {
     }
 }
 
-impl<const N: usize> Add for Jet<N> {
+impl<const N: usize, const S: bool> Add for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
-    fn add(mut self, o: Self) -> Self {
-        self.re += o.re;
-        for i in 0..N {
-            self.eps[i] += o.eps[i];
-        }
-        self
+    fn add(self, o: Self) -> Self {
+        self.chain2(o, self.re + o.re, 1.0, 1.0)
     }
 }
 
-impl<const N: usize> Sub for Jet<N> {
+impl<const N: usize, const S: bool> Sub for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
-    fn sub(mut self, o: Self) -> Self {
-        self.re -= o.re;
-        for i in 0..N {
-            self.eps[i] -= o.eps[i];
-        }
-        self
+    fn sub(self, o: Self) -> Self {
+        self.chain2(o, self.re - o.re, 1.0, -1.0)
     }
 }
 
-impl<const N: usize> Mul for Jet<N> {
+impl<const N: usize, const S: bool> Mul for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
@@ -292,7 +409,7 @@ impl<const N: usize> Mul for Jet<N> {
     }
 }
 
-impl<const N: usize> Div for Jet<N> {
+impl<const N: usize, const S: bool> Div for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
@@ -302,17 +419,27 @@ impl<const N: usize> Div for Jet<N> {
     }
 }
 
-impl<const N: usize> Rem for Jet<N> {
+impl<const N: usize, const S: bool> Rem for Jet<N, S> {
     type Output = Self;
     /// `a % b = a − trunc(a / b)·b`, with the truncation treated as locally constant.
-    #[inline]
+    #[inline(always)]
     fn rem(self, o: Self) -> Self {
         let k = (self.re / o.re).trunc();
         self - o * Self::constant(k)
     }
 }
 
-impl<const N: usize> Add<f64> for Jet<N> {
+impl<const N: usize, const S: bool> Rem<f64> for Jet<N, S> {
+    type Output = Self;
+    /// `a % b = a − trunc(a / b)·b` for a constant `b`: the derivative passes through.
+    #[inline(always)]
+    fn rem(mut self, o: f64) -> Self {
+        self.re %= o;
+        self
+    }
+}
+
+impl<const N: usize, const S: bool> Add<f64> for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn add(mut self, o: f64) -> Self {
@@ -321,7 +448,7 @@ impl<const N: usize> Add<f64> for Jet<N> {
     }
 }
 
-impl<const N: usize> Sub<f64> for Jet<N> {
+impl<const N: usize, const S: bool> Sub<f64> for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn sub(mut self, o: f64) -> Self {
@@ -330,7 +457,7 @@ impl<const N: usize> Sub<f64> for Jet<N> {
     }
 }
 
-impl<const N: usize> Mul<f64> for Jet<N> {
+impl<const N: usize, const S: bool> Mul<f64> for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: f64) -> Self {
@@ -338,7 +465,7 @@ impl<const N: usize> Mul<f64> for Jet<N> {
     }
 }
 
-impl<const N: usize> Div<f64> for Jet<N> {
+impl<const N: usize, const S: bool> Div<f64> for Jet<N, S> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
@@ -347,34 +474,34 @@ impl<const N: usize> Div<f64> for Jet<N> {
     }
 }
 
-impl<const N: usize> Add<Jet<N>> for f64 {
-    type Output = Jet<N>;
+impl<const N: usize, const S: bool> Add<Jet<N, S>> for f64 {
+    type Output = Jet<N, S>;
     #[inline(always)]
-    fn add(self, o: Jet<N>) -> Jet<N> {
+    fn add(self, o: Jet<N, S>) -> Jet<N, S> {
         o + self
     }
 }
 
-impl<const N: usize> Sub<Jet<N>> for f64 {
-    type Output = Jet<N>;
+impl<const N: usize, const S: bool> Sub<Jet<N, S>> for f64 {
+    type Output = Jet<N, S>;
     #[inline(always)]
-    fn sub(self, o: Jet<N>) -> Jet<N> {
+    fn sub(self, o: Jet<N, S>) -> Jet<N, S> {
         o.chain(self - o.re, -1.0)
     }
 }
 
-impl<const N: usize> Mul<Jet<N>> for f64 {
-    type Output = Jet<N>;
+impl<const N: usize, const S: bool> Mul<Jet<N, S>> for f64 {
+    type Output = Jet<N, S>;
     #[inline(always)]
-    fn mul(self, o: Jet<N>) -> Jet<N> {
+    fn mul(self, o: Jet<N, S>) -> Jet<N, S> {
         o * self
     }
 }
 
-impl<const N: usize> Div<Jet<N>> for f64 {
-    type Output = Jet<N>;
+impl<const N: usize, const S: bool> Div<Jet<N, S>> for f64 {
+    type Output = Jet<N, S>;
     #[inline(always)]
-    fn div(self, o: Jet<N>) -> Jet<N> {
+    fn div(self, o: Jet<N, S>) -> Jet<N, S> {
         let inv = 1.0 / o.re;
         let q = self * inv;
         o.chain(q, -q * inv)
@@ -383,16 +510,16 @@ impl<const N: usize> Div<Jet<N>> for f64 {
 
 macro_rules! assign_ops {
     ($($Tr:ident $m:ident $op:tt),*) => {$(
-        impl<const N: usize> $Tr for Jet<N> {
+        impl<const N: usize, const S: bool> $Tr for Jet<N, S> {
             #[inline(always)]
             fn $m(&mut self, o: Self) {
                 *self = *self $op o;
             }
         }
-        impl<const N: usize> $Tr<f64> for Jet<N> {
+        impl<const N: usize, const S: bool> $Tr<f64> for Jet<N, S> {
             #[inline(always)]
             fn $m(&mut self, o: f64) {
-                *self = *self $op Jet::<N>::constant(o);
+                *self = *self $op o;
             }
         }
     )*};
@@ -400,38 +527,38 @@ macro_rules! assign_ops {
 assign_ops!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *,
     DivAssign div_assign /, RemAssign rem_assign %);
 
-impl<const N: usize> Zero for Jet<N> {
+impl<const N: usize, const S: bool> Zero for Jet<N, S> {
     #[inline(always)]
     fn zero() -> Self {
         Self::constant(0.0)
     }
     #[inline(always)]
     fn is_zero(&self) -> bool {
-        self.re == 0.0 && self.eps.iter().all(|e| *e == 0.0)
+        self.re == 0.0 && (self.nz == 0 || self.eps.iter().all(|e| *e == 0.0))
     }
 }
 
-impl<const N: usize> One for Jet<N> {
+impl<const N: usize, const S: bool> One for Jet<N, S> {
     #[inline(always)]
     fn one() -> Self {
         Self::constant(1.0)
     }
 }
 
-impl<const N: usize> Num for Jet<N> {
+impl<const N: usize, const S: bool> Num for Jet<N, S> {
     type FromStrRadixErr = <f64 as Num>::FromStrRadixErr;
     fn from_str_radix(s: &str, radix: u32) -> Result<Self, Self::FromStrRadixErr> {
         f64::from_str_radix(s, radix).map(Self::constant)
     }
 }
 
-impl<const N: usize> std::iter::Sum for Jet<N> {
+impl<const N: usize, const S: bool> std::iter::Sum for Jet<N, S> {
     fn sum<I: Iterator<Item = Self>>(iter: I) -> Self {
         iter.fold(Self::zero(), |a, b| a + b)
     }
 }
 
-impl<const N: usize> std::iter::Product for Jet<N> {
+impl<const N: usize, const S: bool> std::iter::Product for Jet<N, S> {
     fn product<I: Iterator<Item = Self>>(iter: I) -> Self {
         iter.fold(Self::one(), |a, b| a * b)
     }
@@ -485,5 +612,61 @@ mod tests {
         // d(R p)/dθ = [-s -c; c -s] p
         close(rp[0].eps[0], -0.3f64.sin() * 2.0 - 0.3f64.cos());
         close(rp.dot(&rp).re, 5.0);
+    }
+
+    /// An expression over lifts seeded on disjoint lanes (as an edge's vertices are), on
+    /// block-sparse and on dense jets: the same value and lanes (the skipped terms are exact
+    /// zeros), for lane counts with one-lane chunks (6), pairs (12, 13: an odd tail) and the
+    /// unmasked fallback (140).
+    fn sparse_agrees_with_dense<const N: usize>() {
+        fn eval<const N: usize, const S: bool>() -> Jet<N, S> {
+            let a = Jet::<N, S>::seeded(0.7, 0, [1.0, -0.5, 0.25]);
+            let b = Jet::<N, S>::seeded(-1.3, N - 3, [0.5, 2.0, -1.0]);
+            let c = Jet::<N, S>::variable(0.4, N / 2);
+            let k = Jet::<N, S>::constant(2.5);
+            let mut x = (a * b - c / (b * b + 1.0)) * k + a.sin() * c.exp() - (a - b).atan2(c);
+            x += 3.0;
+            x -= k * a;
+            x *= b.hypot(c);
+            -(x % 1.5) + (c * c).sqrt() * 2.0 - 1.0 / (a * a + c * c)
+        }
+        let (s, d) = (eval::<N, true>(), eval::<N, false>());
+        assert_eq!(s.re, d.re);
+        for i in 0..N {
+            assert!(
+                (s.eps()[i] - d.eps()[i]).abs() <= 1e-15 * (1.0 + d.eps()[i].abs()),
+                "N = {N}, lane {i}: {} vs {}",
+                s.eps()[i],
+                d.eps()[i]
+            );
+        }
+        assert!(d.eps().iter().any(|e| *e != 0.0));
+    }
+
+    #[test]
+    fn block_sparse_jets_agree_with_dense_ones() {
+        sparse_agrees_with_dense::<6>();
+        sparse_agrees_with_dense::<12>();
+        sparse_agrees_with_dense::<13>();
+        sparse_agrees_with_dense::<140>();
+    }
+
+    /// Lanes outside a jet's mask are zero, and the mask never loses a nonzero lane.
+    #[test]
+    fn masks_cover_every_nonzero_lane() {
+        let a = Jet::<12, true>::seeded(0.5, 0, [1.0, 2.0, 3.0]);
+        let b = Jet::<12, true>::seeded(2.0, 9, [1.0, 2.0, 3.0]);
+        assert_eq!(a.nz, 0b11);
+        assert_eq!(b.nz, 0b11_0000);
+        let p = a * b;
+        assert_eq!(p.nz, 0b11_0011);
+        assert_eq!(&p.eps()[3..9], &[0.0; 6]);
+        assert_eq!(p.eps()[0], 2.0);
+        assert_eq!(p.eps()[11], 1.5);
+        assert_eq!((a * 2.0).nz, a.nz);
+        assert_eq!(Jet::<12, true>::constant(1.0).nz, 0);
+        let mut j = Jet::<12, true>::constant(1.0);
+        j.set_lane(7, 4.0);
+        assert_eq!(j.nz, 0b1000);
     }
 }

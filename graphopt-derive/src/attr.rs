@@ -21,7 +21,7 @@ pub const OPLUS: &str = "oplus";
 pub const VERTICES: &str = "vertices";
 /// `error = path`: the error function.
 pub const ERROR: &str = "error";
-/// `jacobian = "autodiff" | "numeric" | "analytic"`.
+/// `jacobian = "autodiff" | "autodiff-sparse" | "numeric" | "analytic"`.
 pub const JACOBIAN: &str = "jacobian";
 /// `jacobians = path`: the analytic Jacobian blocks (with `jacobian = "analytic"`).
 pub const JACOBIANS: &str = "jacobians";
@@ -48,6 +48,8 @@ pub const FIELD_KEYS: &[&str] = &[IDS, MEASUREMENT, INFORMATION];
 pub enum JacobianMode {
     /// Forward-mode dual numbers (default).
     AutoDiff,
+    /// Forward-mode with block-sparse jets (`Jet<D, true>`: each vertex's lanes apart).
+    SparseAutoDiff,
     /// Central differences (the core's default `linearize`).
     Numeric,
     /// User-supplied blocks.
@@ -235,6 +237,7 @@ pub fn edge_attrs(cx: &Ctxt, attrs: &[Attribute]) -> EdgeAttrs {
                 let s: LitStr = meta.value()?.parse()?;
                 let mode = match s.value().as_str() {
                     "autodiff" => JacobianMode::AutoDiff,
+                    "autodiff-sparse" => JacobianMode::SparseAutoDiff,
                     "numeric" => JacobianMode::Numeric,
                     "analytic" => JacobianMode::Analytic,
                     other => {
@@ -242,7 +245,7 @@ pub fn edge_attrs(cx: &Ctxt, attrs: &[Attribute]) -> EdgeAttrs {
                             s.span(),
                             format!(
                                 "unknown Jacobian mode \"{other}\": expected \"autodiff\", \
-                                 \"numeric\" or \"analytic\""
+                                 \"autodiff-sparse\", \"numeric\" or \"analytic\""
                             ),
                         ))
                     }

@@ -173,7 +173,7 @@ fn edge(ast: &EdgeInput, e: &valid::Edge, krate: &TokenStream) -> TokenStream {
         .iter()
         .zip(&idx)
         .map(|(ty, i)| match e.mode {
-            JacobianMode::AutoDiff => {
+            JacobianMode::AutoDiff | JacobianMode::SparseAutoDiff => {
                 let k = respan(krate, ty.span());
                 quote_spanned! {ty.span()=>
                     <#ty as #k::AutoDiffVertex>::as_lifted(x.#i)
@@ -187,19 +187,20 @@ fn edge(ast: &EdgeInput, e: &valid::Edge, krate: &TokenStream) -> TokenStream {
     };
     let linearize = match e.mode {
         JacobianMode::Numeric => quote!(),
-        JacobianMode::AutoDiff => {
+        JacobianMode::AutoDiff | JacobianMode::SparseAutoDiff => {
+            let sparse = e.mode == JacobianMode::SparseAutoDiff;
             let lifts = vt.iter().zip(&idx).enumerate().map(|(k, (ty, i))| {
                 let (v, d, o) = (&vk[k], &dk[k], &ok[k]);
                 let kr = respan(krate, ty.span());
                 quote_spanned! {ty.span()=>
                     let #v = #kr::autodiff::lift_perturbed::<
-                        #ty, __GRAPHOPT_D, #d
+                        #ty, __GRAPHOPT_D, #d, #sparse
                     >(x.#i, #o);
                 }
             });
             let kr = respan(krate, error.span());
             let call = quote_spanned! {error.span()=>
-                let __e: #na::SVector<#kr::Jet<__GRAPHOPT_D>, #ed> =
+                let __e: #na::SVector<#kr::Jet<__GRAPHOPT_D, #sparse>, #ed> =
                     #error(self, #(&#vk),*);
             };
             quote! {

@@ -265,7 +265,10 @@ pub fn edge<'a>(cx: &Ctxt, e: &'a EdgeInput<'a>) -> Option<Edge<'a>> {
             "`jacobian = \"analytic\"` needs `jacobians = path`: a function returning one \
              Jacobian block per vertex",
         ),
-        (JacobianMode::AutoDiff | JacobianMode::Numeric, Some(p)) => cx.error(
+        (
+            JacobianMode::AutoDiff | JacobianMode::SparseAutoDiff | JacobianMode::Numeric,
+            Some(p),
+        ) => cx.error(
             p.span(),
             "`jacobians = ...` is only used with `jacobian = \"analytic\"`",
         ),

@@ -20,7 +20,7 @@ pub fn normalize_angle(a: f64) -> f64 {
 }
 
 /// [`normalize_angle`] for any scalar: the value wrapped to `(−π, π]`, the derivative kept.
-#[inline]
+#[inline(always)]
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let v = a.value();
     if v > -std::f64::consts::PI && v <= std::f64::consts::PI {
@@ -46,7 +46,7 @@ impl<T: Real> Default for SE2<T> {
 
 impl<T: Real> SE2<T> {
     /// The transform `(x, y, θ)`; θ is normalized.
-    #[inline]
+    #[inline(always)]
     pub fn new(x: T, y: T, theta: T) -> Self {
         Self {
             t: Vector2::new(x, y),
@@ -65,12 +65,12 @@ impl<T: Real> SE2<T> {
         Self::new(v[0], v[1], v[2])
     }
     /// To the vector `(x, y, θ)` (g2o's `t2v`).
-    #[inline]
+    #[inline(always)]
     pub fn to_vector(&self) -> Vector3<T> {
         Vector3::new(self.t.x, self.t.y, self.theta)
     }
     /// The rotation matrix `R(θ)`.
-    #[inline]
+    #[inline(always)]
     pub fn rotation(&self) -> Matrix2<T> {
         let (s, c) = self.theta.sin_cos();
         Matrix2::new(c, -s, s, c)
@@ -84,7 +84,7 @@ impl<T: Real> SE2<T> {
         }
     }
     /// `self · other`.
-    #[inline]
+    #[inline(always)]
     pub fn compose(&self, other: &SE2<T>) -> Self {
         Self {
             t: self.t + self.rotate(&other.t),
@@ -92,13 +92,13 @@ impl<T: Real> SE2<T> {
         }
     }
     /// `R v` (written out: nalgebra's generic product would multiply jets by `1` as jets).
-    #[inline]
+    #[inline(always)]
     pub fn rotate(&self, v: &Vector2<T>) -> Vector2<T> {
         let (s, c) = self.theta.sin_cos();
         Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
     }
     /// `self⁻¹ · other = (Rᵀ(t' − t), θ' − θ)`, without forming the inverse.
-    #[inline]
+    #[inline(always)]
     pub fn inverse_compose(&self, other: &SE2<T>) -> Self {
         Self {
             t: self.inverse_transform(&other.t),
@@ -106,12 +106,12 @@ impl<T: Real> SE2<T> {
         }
     }
     /// `T p = R p + t`.
-    #[inline]
+    #[inline(always)]
     pub fn transform(&self, p: &Vector2<T>) -> Vector2<T> {
         self.rotate(p) + self.t
     }
     /// `T⁻¹ p = Rᵀ(p − t)`.
-    #[inline]
+    #[inline(always)]
     pub fn inverse_transform(&self, p: &Vector2<T>) -> Vector2<T> {
         let (s, c) = self.theta.sin_cos();
         let d = p - self.t;
@@ -122,7 +122,7 @@ impl<T: Real> SE2<T> {
 impl SE2<f64> {
     /// `self · x` for a constant `self` and any scalar `x`: every product is `T × f64`, half
     /// the cost of lifting `self` first when `T` is a jet.
-    #[inline]
+    #[inline(always)]
     pub fn compose_lifted<T: Real>(&self, x: &SE2<T>) -> SE2<T> {
         let (s, c) = self.theta.sin_cos();
         SE2 {

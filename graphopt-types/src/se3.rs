@@ -56,7 +56,7 @@ pub const SMALL_ANGLE: f64 = 1e-2;
 const SMALL_ANGLE2: f64 = SMALL_ANGLE * SMALL_ANGLE;
 
 /// The skew-symmetric matrix `[v]×` with `[v]× w = v × w`.
-#[inline]
+#[inline(always)]
 pub fn skew<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();
     Matrix3::new(z, -v.z, v.y, v.z, z, -v.x, -v.y, v.x, z)
@@ -134,7 +134,7 @@ pub fn quat_conj<T: Real>(q: &UnitQuaternion<T>) -> UnitQuaternion<T> {
 }
 
 /// `q / ‖q‖`.
-#[inline]
+#[inline(always)]
 pub fn quat_normalize<T: Real>(q: &Vector4<T>) -> UnitQuaternion<T> {
     let n = q.dot(q).sqrt();
     quat(Vector4::new(q[0] / n, q[1] / n, q[2] / n, q[3] / n))
@@ -181,7 +181,7 @@ pub fn quat_rotate_const<T: Real>(q: &UnitQuaternion<f64>, v: &Vector3<T>) -> Ve
 }
 
 /// The rotation matrix of a unit quaternion (nalgebra's homogeneous form).
-#[inline]
+#[inline(always)]
 pub fn quat_to_matrix<T: Real>(q: &UnitQuaternion<T>) -> Matrix3<T> {
     let c = quat_coords(q);
     let (i, j, k, w) = (c[0], c[1], c[2], c[3]);
@@ -213,7 +213,7 @@ pub fn quat_to_matrix<T: Real>(q: &UnitQuaternion<T>) -> Matrix3<T> {
 // ---------------------------------------------------------------------------------------------
 
 /// `(1 − cos θ)/θ²`, `(θ − sin θ)/θ³` for the squared angle `θ2 = θ²`.
-#[inline]
+#[inline(always)]
 fn v_coefficients<T: Real>(theta2: T) -> (T, T) {
     if theta2.value() < SMALL_ANGLE2 {
         let t4 = theta2 * theta2;
@@ -232,7 +232,7 @@ fn v_coefficients<T: Real>(theta2: T) -> (T, T) {
 }
 
 /// `(1 − θ sin θ / (2(1 − cos θ)))/θ²`, the `[ω]×²` coefficient of `V(ω)⁻¹` (`θ2 = θ²`).
-#[inline]
+#[inline(always)]
 fn v_inv_coefficient<T: Real>(theta2: T) -> T {
     if theta2.value() < SMALL_ANGLE2 {
         let t4 = theta2 * theta2;
@@ -422,20 +422,20 @@ impl<T: Real> SE3<T> {
     }
 
     /// The rotation matrix `R`.
-    #[inline]
+    #[inline(always)]
     pub fn rotation_matrix(&self) -> Matrix3<T> {
         quat_to_matrix(&self.0.rotation)
     }
 
     /// `T⁻¹ = (Rᵀ, −Rᵀt)`.
-    #[inline]
+    #[inline(always)]
     pub fn inverse(&self) -> Self {
         let qc = quat_conj(&self.0.rotation);
         Self::new(-quat_rotate(&qc, &self.translation()), qc)
     }
 
     /// `self · other`.
-    #[inline]
+    #[inline(always)]
     pub fn compose(&self, other: &SE3<T>) -> Self {
         Self::new(
             self.translation() + quat_rotate(&self.0.rotation, &other.translation()),
@@ -445,7 +445,7 @@ impl<T: Real> SE3<T> {
 
     /// `self⁻¹ · other = (Rᵀ(t' − t), q* ⊗ q')`, one rotation fewer than
     /// `self.inverse().compose(other)`.
-    #[inline]
+    #[inline(always)]
     pub fn inverse_compose(&self, other: &SE3<T>) -> Self {
         let qc = quat_conj(&self.0.rotation);
         Self::new(
@@ -455,7 +455,7 @@ impl<T: Real> SE3<T> {
     }
 
     /// `self · c` for a constant `c` (every product is `T × f64`).
-    #[inline]
+    #[inline(always)]
     pub fn compose_const(&self, c: &SE3<f64>) -> Self {
         Self::new(
             self.translation() + quat_rotate(&self.0.rotation, &c.translation().map(T::from_f64)),
@@ -464,13 +464,13 @@ impl<T: Real> SE3<T> {
     }
 
     /// `T p = R p + t`.
-    #[inline]
+    #[inline(always)]
     pub fn transform(&self, p: &Vector3<T>) -> Vector3<T> {
         quat_rotate(&self.0.rotation, p) + self.translation()
     }
 
     /// `T⁻¹ p = Rᵀ(p − t)`.
-    #[inline]
+    #[inline(always)]
     pub fn inverse_transform(&self, p: &Vector3<T>) -> Vector3<T> {
         quat_rotate(&quat_conj(&self.0.rotation), &(p - self.translation()))
     }
@@ -515,7 +515,7 @@ impl<T: Real> SE3<T> {
 
     /// From the minimal `(tx, ty, tz, qx, qy, qz)` with `qw = √(1 − ‖q‖²)`, the identity
     /// rotation when `‖q‖ > 1` (g2o's `fromVectorMQT`).
-    #[inline]
+    #[inline(always)]
     pub fn from_vector_mqt(v: &[T]) -> Self {
         let n2 = v[3] * v[3] + v[4] * v[4] + v[5] * v[5];
         let q = if n2.value() > 1.0 {
@@ -528,7 +528,7 @@ impl<T: Real> SE3<T> {
 
     /// To the minimal `(tx, ty, tz, qx, qy, qz)`, the quaternion sign chosen so that `qw ≥ 0`
     /// (g2o's `toVectorMQT`).
-    #[inline]
+    #[inline(always)]
     pub fn to_vector_mqt(&self) -> Vector6<T> {
         let t = self.translation();
         let q = compact_quaternion(&self.0.rotation);
@@ -546,7 +546,7 @@ impl SE3<f64> {
     }
 
     /// `self · x` for a constant `self` and any scalar `x` (every product is `T × f64`).
-    #[inline]
+    #[inline(always)]
     pub fn compose_lifted<T: Real>(&self, x: &SE3<T>) -> SE3<T> {
         SE3::new(
             self.transform_lifted(&x.translation()),
@@ -562,7 +562,7 @@ impl SE3<f64> {
     /// `self.compose_lifted(&a.inverse_compose(b))` is the same transform with one more
     /// rotation and one more product (each `T × f64`): on `EdgeSE3`'s `Jet<12>` it takes a
     /// quarter fewer instructions (callgrind, 2235 → 1708 per edge over sphere2500).
-    #[inline]
+    #[inline(always)]
     pub fn compose_between<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> SE3<T> {
         let q = quat_mul_const_left(&self.0.rotation, &quat_conj(&a.0.rotation));
         let r = quat_rotate(&q, &(b.translation() - a.translation()));
@@ -574,7 +574,7 @@ impl SE3<f64> {
     }
 
     /// `self p` for a constant `self` and any scalar `p` (every product is `T × f64`).
-    #[inline]
+    #[inline(always)]
     pub fn transform_lifted<T: Real>(&self, p: &Vector3<T>) -> Vector3<T> {
         let t = self.translation();
         let r = quat_rotate_const(&self.0.rotation, p);
@@ -584,7 +584,7 @@ impl SE3<f64> {
 
 /// The vector part of a unit quaternion with the sign chosen so that `w ≥ 0` (g2o's
 /// `toCompactQuaternion`).
-#[inline]
+#[inline(always)]
 pub fn compact_quaternion<T: Real>(q: &UnitQuaternion<T>) -> Vector3<T> {
     let c = quat_coords(q);
     if c[3].value() < 0.0 {

@@ -69,7 +69,7 @@ pub struct VertexBalCamera<T = f64> {
 }
 
 /// `J_l(r)⁻¹` at the value of `r`.
-#[inline]
+#[inline(always)]
 fn jl_inv_of<T: Real>(r: &Vector3<T>) -> Matrix3<f64> {
     so3_left_jacobian_inv(&r.map(Real::value))
 }
@@ -151,7 +151,7 @@ impl<T: Real> VertexBalCamera<T> {
     /// `Jet<12>` a `from_fn` over the rows (or a closure per row) is not inlined, which keeps the
     /// lifted camera in memory: written out, a BAL autodiff linearization takes 582 instructions
     /// instead of 1294 (callgrind, Ladybug-49).
-    #[inline]
+    #[inline(always)]
     pub fn to_camera(&self, x: &Vector3<T>) -> Vector3<T> {
         let (r, t) = (&self.rot, &self.t);
         Vector3::new(
@@ -162,7 +162,7 @@ impl<T: Real> VertexBalCamera<T> {
     }
 
     /// The predicted pixel `f ρ(p) p` of a world point.
-    #[inline]
+    #[inline(always)]
     pub fn project(&self, x: &Vector3<T>) -> Vector2<T> {
         let pc = self.to_camera(x);
         // Constants enter as `f64` (`+ 1.0`, `* -1.0`): a constant jet would add zero lanes.
@@ -175,7 +175,7 @@ impl<T: Real> VertexBalCamera<T> {
 }
 
 /// `R ← Exp(δω) R`, the rest additive, with any scalar.
-#[inline]
+#[inline(always)]
 fn bal_oplus<T: Real>(c: &mut VertexBalCamera<T>, d: &[T]) {
     let dw = Vector3::new(d[0], d[1], d[2]);
     c.r = so3_log(&quat_mul(&so3_exp(&dw), &so3_exp(&c.r)));
@@ -215,17 +215,16 @@ impl AutoDiffVertex for VertexBalCamera {
     fn as_lifted(&self) -> &VertexBalCamera {
         self
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut VertexBalCamera<T>, delta: &[T]) {
         bal_oplus(x, delta);
     }
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> VertexBalCamera<Jet<N>> {
-        let jet = |re: f64, lanes: [f64; 3]| {
-            let mut j = Jet::<N>::constant(re);
-            j.eps[o..o + 3].copy_from_slice(&lanes);
-            j
-        };
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        o: usize,
+    ) -> VertexBalCamera<Jet<N, S>> {
+        let jet = |re: f64, lanes: [f64; 3]| Jet::<N, S>::seeded(re, o, lanes);
         let rr = &self.rot;
         let rot = Matrix3::from_fn(|i, j| match i {
             0 => jet(rr[(0, j)], [0.0, rr[(2, j)], -rr[(1, j)]]),
@@ -306,7 +305,7 @@ impl EdgeBalProjection {
     }
 
     /// The error `f ρ(p) p − z` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, c: &VertexBalCamera<T>, x: &Vector3<T>) -> Vector2<T> {
         let uv = c.project(x);
         Vector2::new(uv.x - self.measurement.x, uv.y - self.measurement.y)
@@ -318,7 +317,12 @@ impl EdgeBalProjection {
         &self,
         (c, x): (&VertexBalCamera, &VertexPointXYZ),
     ) -> (Vector2<f64>, SMatrix<f64, 2, 12>) {
-        jacobian2::<_, _, 2, 9, 3, 12>(c, x, |c, x| self.residual(c, x))
+        jacobian2::<_, _, 2, 9, 3, 12, true>(
+            c,
+            x,
+            #[inline(always)]
+            |c, x| self.residual(c, x),
+        )
     }
 }
 

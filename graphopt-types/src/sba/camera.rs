@@ -64,14 +64,14 @@ impl CameraParameters {
 
     /// The left-image pixel of a camera-frame point, g2o's `cam_map`, with any scalar (the
     /// intrinsics stay `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn project<T: Real>(&self, p: &Vector3<T>) -> Vector2<T> {
         let iz = T::one() / p.z;
         Vector2::new(p.x * iz * self.fx + self.cx, p.y * iz * self.fy + self.cy)
     }
 
     /// `(u, v, u_right)` of a camera-frame point, g2o's `stereocam_uvu_map`, with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn project_stereo<T: Real>(&self, p: &Vector3<T>) -> Vector3<T> {
         let iz = T::one() / p.z;
         Vector3::new(
@@ -143,7 +143,7 @@ impl EdgeProjectXYZ2UV {
     }
 
     /// The error `z − π(T X)` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, x: &Vector3<T>, t: &SE3<T>) -> Vector2<T> {
         let uv = self.camera.project(&t.transform(x));
         Vector2::new(-uv.x + self.measurement.x, -uv.y + self.measurement.y)
@@ -155,7 +155,12 @@ impl EdgeProjectXYZ2UV {
         &self,
         (x, t): (&VertexPointXYZ, &VertexSE3Expmap),
     ) -> (Vector2<f64>, SMatrix<f64, 2, 9>) {
-        jacobian2::<_, _, 2, 3, 6, 9>(x, t, |x, t| self.residual(x, t))
+        jacobian2::<_, _, 2, 3, 6, 9, true>(
+            x,
+            t,
+            #[inline(always)]
+            |x, t| self.residual(x, t),
+        )
     }
 }
 
@@ -226,7 +231,7 @@ impl EdgeProjectXYZ2UVU {
     }
 
     /// The error `z − (u, v, u_right)(T X)` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, x: &Vector3<T>, t: &SE3<T>) -> Vector3<T> {
         let p = self.camera.project_stereo(&t.transform(x));
         let z = &self.measurement;
@@ -239,7 +244,12 @@ impl EdgeProjectXYZ2UVU {
         &self,
         (x, t): (&VertexPointXYZ, &VertexSE3Expmap),
     ) -> (Vector3<f64>, SMatrix<f64, 3, 9>) {
-        jacobian2::<_, _, 3, 3, 6, 9>(x, t, |x, t| self.residual(x, t))
+        jacobian2::<_, _, 3, 3, 6, 9, true>(
+            x,
+            t,
+            #[inline(always)]
+            |x, t| self.residual(x, t),
+        )
     }
 }
 

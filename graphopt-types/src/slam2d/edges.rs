@@ -42,7 +42,7 @@ impl EdgeSE2 {
     }
 
     /// The error `t2v(Z⁻¹ (Xᵢ⁻¹ Xⱼ))` with any scalar (`Z⁻¹` stays `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE2<T>, b: &SE2<T>) -> Vector3<T> {
         let rel = SE2 {
             t: a.inverse_transform(&b.t),
@@ -57,7 +57,12 @@ impl EdgeSE2 {
         &self,
         (a, b): (&VertexSE2, &VertexSE2),
     ) -> (Vector3<f64>, SMatrix<f64, 3, 6>) {
-        jacobian2::<_, _, 3, 3, 3, 6>(a, b, |a, b| self.residual(a, b))
+        jacobian2::<_, _, 3, 3, 3, 6, true>(
+            a,
+            b,
+            #[inline(always)]
+            |a, b| self.residual(a, b),
+        )
     }
 }
 
@@ -128,7 +133,7 @@ impl EdgeSE2PointXY {
     }
 
     /// The error `Xᵢ⁻¹ p − z` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE2<T>, p: &Vector2<T>) -> Vector2<T> {
         let q = a.inverse_transform(p);
         Vector2::new(q.x - self.measurement.x, q.y - self.measurement.y)
@@ -140,7 +145,12 @@ impl EdgeSE2PointXY {
         &self,
         (a, p): (&VertexSE2, &VertexPointXY),
     ) -> (Vector2<f64>, SMatrix<f64, 2, 5>) {
-        jacobian2::<_, _, 2, 3, 2, 5>(a, p, |a, p| self.residual(a, p))
+        jacobian2::<_, _, 2, 3, 2, 5, true>(
+            a,
+            p,
+            #[inline(always)]
+            |a, p| self.residual(a, p),
+        )
     }
 }
 
@@ -197,7 +207,7 @@ impl EdgeSE2Prior {
     }
 
     /// The error `t2v(Z⁻¹ X)` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE2<T>) -> Vector3<T> {
         self.inv_measurement.compose_lifted(a).to_vector()
     }
@@ -205,7 +215,11 @@ impl EdgeSE2Prior {
     /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2Prior::residual`].
     #[inline]
     pub fn linearize_autodiff(&self, (a,): (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
-        jacobian1::<_, 3, 3>(a, |a| self.residual(a))
+        jacobian1::<_, 3, 3, true>(
+            a,
+            #[inline(always)]
+            |a| self.residual(a),
+        )
     }
 }
 

@@ -14,7 +14,7 @@ use crate::se2::{wrap_angle, SE2};
 pub struct VertexSE2(pub SE2);
 
 /// `x ⊞ δ` of [`VertexSE2`] with any scalar.
-#[inline]
+#[inline(always)]
 fn se2_oplus<T: Real>(x: &mut SE2<T>, d: &[T]) {
     x.t.x += d[0];
     x.t.y += d[1];
@@ -44,13 +44,16 @@ impl AutoDiffVertex for VertexSE2 {
     fn as_lifted(&self) -> &SE2 {
         &self.0
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut SE2<T>, delta: &[T]) {
         se2_oplus(x, delta);
     }
     /// Every coordinate is its own chart: lane `offset + c` is coordinate `c`.
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, offset: usize) -> SE2<Jet<N>> {
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        offset: usize,
+    ) -> SE2<Jet<N, S>> {
         SE2 {
             t: Vector2::new(
                 Jet::variable(self.0.t.x, offset),
@@ -92,13 +95,16 @@ impl AutoDiffVertex for VertexPointXY {
     fn as_lifted(&self) -> &Vector2<f64> {
         &self.0
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut Vector2<T>, d: &[T]) {
         x.x += d[0];
         x.y += d[1];
     }
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, offset: usize) -> Vector2<Jet<N>> {
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        offset: usize,
+    ) -> Vector2<Jet<N, S>> {
         Vector2::new(
             Jet::variable(self.0.x, offset),
             Jet::variable(self.0.y, offset + 1),

@@ -22,7 +22,7 @@ use super::{VertexPointXYZ, VertexSE3};
 use crate::se3::{quat_coords, skew, SE3};
 
 /// `[D.t, D.q.xyz]` with `D.q.w ≥ 0`, and `w` of that quaternion.
-#[inline]
+#[inline(always)]
 fn mqt_error<T: Real>(d: &SE3<T>) -> (Vector6<T>, T) {
     let q = quat_coords(d.rotation());
     let t = d.translation();
@@ -75,7 +75,7 @@ impl EdgeSE3 {
     }
 
     /// The error `toVectorMQT(Z⁻¹ Xᵢ⁻¹ Xⱼ)` with any scalar (`Z⁻¹` stays `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> Vector6<T> {
         mqt_error(&self.inv_measurement.compose_between(a, b)).0
     }
@@ -86,7 +86,12 @@ impl EdgeSE3 {
         &self,
         (a, b): (&VertexSE3, &VertexSE3),
     ) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
-        jacobian2::<_, _, 6, 6, 6, 12>(a, b, |a, b| self.residual(a, b))
+        jacobian2::<_, _, 6, 6, 6, 12, true>(
+            a,
+            b,
+            #[inline(always)]
+            |a, b| self.residual(a, b),
+        )
     }
 }
 
@@ -164,7 +169,7 @@ impl EdgeSE3Prior {
     }
 
     /// The error `toVectorMQT(Z⁻¹ X P)` with any scalar (`Z⁻¹`, `P` stay `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, x: &SE3<T>) -> Vector6<T> {
         mqt_error(
             &self
@@ -178,7 +183,11 @@ impl EdgeSE3Prior {
     /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE3Prior::residual`].
     #[inline]
     pub fn linearize_autodiff(&self, (x,): (&VertexSE3,)) -> (Vector6<f64>, Matrix6<f64>) {
-        jacobian1::<_, 6, 6>(x, |x| self.residual(x))
+        jacobian1::<_, 6, 6, true>(
+            x,
+            #[inline(always)]
+            |x| self.residual(x),
+        )
     }
 }
 
@@ -252,7 +261,7 @@ impl EdgeSE3PointXYZ {
     }
 
     /// The error `(X P)⁻¹ p − z` with any scalar (`P⁻¹` stays `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, x: &SE3<T>, p: &Vector3<T>) -> Vector3<T> {
         let y = self.inv_offset.transform_lifted(&x.inverse_transform(p));
         let z = &self.measurement;
@@ -265,7 +274,12 @@ impl EdgeSE3PointXYZ {
         &self,
         (x, p): (&VertexSE3, &VertexPointXYZ),
     ) -> (Vector3<f64>, SMatrix<f64, 3, 9>) {
-        jacobian2::<_, _, 3, 6, 3, 9>(x, p, |x, p| self.residual(x, p))
+        jacobian2::<_, _, 3, 6, 3, 9, true>(
+            x,
+            p,
+            #[inline(always)]
+            |x, p| self.residual(x, p),
+        )
     }
 }
 
@@ -327,7 +341,7 @@ impl EdgePointXYZ {
     }
 
     /// The error `(pⱼ − pᵢ) − z` with any scalar.
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &Vector3<T>, b: &Vector3<T>) -> Vector3<T> {
         let d = b - a;
         let z = &self.measurement;
@@ -340,7 +354,12 @@ impl EdgePointXYZ {
         &self,
         (a, b): (&VertexPointXYZ, &VertexPointXYZ),
     ) -> (Vector3<f64>, SMatrix<f64, 3, 6>) {
-        jacobian2::<_, _, 3, 3, 3, 6>(a, b, |a, b| self.residual(a, b))
+        jacobian2::<_, _, 3, 3, 3, 6, true>(
+            a,
+            b,
+            #[inline(always)]
+            |a, b| self.residual(a, b),
+        )
     }
 }
 

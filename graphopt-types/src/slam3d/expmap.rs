@@ -29,7 +29,7 @@ use crate::se3::{
 pub struct VertexSE3Expmap(pub SE3);
 
 /// `T ← exp(ξ) · T`, re-normalized, with any scalar.
-#[inline]
+#[inline(always)]
 fn se3_expmap_oplus<T: Real>(x: &mut SE3<T>, d: &[T]) {
     let xi = Vector6::new(d[0], d[1], d[2], d[3], d[4], d[5]);
     let e = SE3::exp(&xi);
@@ -59,14 +59,17 @@ impl AutoDiffVertex for VertexSE3Expmap {
     fn as_lifted(&self) -> &SE3 {
         &self.0
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut SE3<T>, delta: &[T]) {
         se3_expmap_oplus(x, delta);
     }
     /// `t + ω × t + υ`: lanes of `t` are `−[t]×` (rotation) and `I` (translation);
     /// `(½ω, 1) ⊗ (v, w)`: lanes of `v` are `½(w I − [v]×)`, of `w` are `−½vᵀ`.
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> SE3<Jet<N>> {
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        o: usize,
+    ) -> SE3<Jet<N, S>> {
         let t = self.0.translation();
         let q = quat_coords(self.0.rotation());
         let (vx, vy, vz, w) = (q[0] * 0.5, q[1] * 0.5, q[2] * 0.5, q[3] * 0.5);
@@ -76,7 +79,7 @@ impl AutoDiffVertex for VertexSE3Expmap {
             jet3(t.z, o, [t.y, -t.x, 0.0]),
         );
         for c in 0..3 {
-            tj[c].eps[o + 3 + c] = 1.0;
+            tj[c].set_lane(o + 3 + c, 1.0);
         }
         let qj = Vector4::new(
             jet3(q[0], o, [w, vz, -vy]),
@@ -146,7 +149,7 @@ impl EdgeSE3Expmap {
     }
 
     /// The error `log(Tⱼ⁻¹ · C · Tᵢ)` with any scalar (`C` stays `f64`).
-    #[inline]
+    #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE3<T>, b: &SE3<T>) -> Vector6<T> {
         b.inverse_compose(&self.measurement.compose_lifted(a)).log()
     }
@@ -157,7 +160,12 @@ impl EdgeSE3Expmap {
         &self,
         (a, b): (&VertexSE3Expmap, &VertexSE3Expmap),
     ) -> (Vector6<f64>, SMatrix<f64, 6, 12>) {
-        jacobian2::<_, _, 6, 6, 6, 12>(a, b, |a, b| self.residual(a, b))
+        jacobian2::<_, _, 6, 6, 6, 12, true>(
+            a,
+            b,
+            #[inline(always)]
+            |a, b| self.residual(a, b),
+        )
     }
 }
 

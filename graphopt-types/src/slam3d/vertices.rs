@@ -25,7 +25,7 @@ use crate::se3::{quat, quat_coords, quat_normalize, SE3};
 pub struct VertexSE3(pub SE3);
 
 /// `T ← T · fromVectorMQT(δ)`, re-normalized, with any scalar.
-#[inline]
+#[inline(always)]
 fn se3_quat_oplus<T: Real>(x: &mut SE3<T>, d: &[T]) {
     let next = x.compose(&SE3::from_vector_mqt(d));
     *x = SE3::new(
@@ -60,12 +60,12 @@ pub(crate) fn lift_se3<T: Real>(x: &SE3) -> SE3<T> {
 
 /// A jet with value `re` and lanes `offset..offset + 3` set to `d`.
 #[inline(always)]
-pub(crate) fn jet3<const N: usize>(re: f64, offset: usize, d: [f64; 3]) -> Jet<N> {
-    let mut j = Jet::constant(re);
-    j.eps[offset] = d[0];
-    j.eps[offset + 1] = d[1];
-    j.eps[offset + 2] = d[2];
-    j
+pub(crate) fn jet3<const N: usize, const S: bool>(
+    re: f64,
+    offset: usize,
+    d: [f64; 3],
+) -> Jet<N, S> {
+    Jet::seeded(re, offset, d)
 }
 
 impl AutoDiffVertex for VertexSE3 {
@@ -73,14 +73,17 @@ impl AutoDiffVertex for VertexSE3 {
     fn as_lifted(&self) -> &SE3 {
         &self.0
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut SE3<T>, delta: &[T]) {
         se3_quat_oplus(x, delta);
     }
     /// `t + R δt`: lane `c` of `tᵢ` is `R[i][c]`; `q ⊗ (δq, 1)` with `q = (v, w)`: lanes of
     /// `v` are `w I + [v]×`, of `w` are `−vᵀ`.
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> SE3<Jet<N>> {
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        o: usize,
+    ) -> SE3<Jet<N, S>> {
         let t = self.0.translation();
         let r = self.0.rotation_matrix();
         let q = quat_coords(self.0.rotation());
@@ -156,14 +159,17 @@ impl AutoDiffVertex for VertexPointXYZ {
     fn as_lifted(&self) -> &Vector3<f64> {
         &self.0
     }
-    #[inline]
+    #[inline(always)]
     fn oplus_lifted<T: Real>(x: &mut Vector3<T>, d: &[T]) {
         x.x += d[0];
         x.y += d[1];
         x.z += d[2];
     }
     #[inline(always)]
-    fn lift_seeded<const N: usize, const K: usize>(&self, o: usize) -> Vector3<Jet<N>> {
+    fn lift_seeded<const N: usize, const K: usize, const S: bool>(
+        &self,
+        o: usize,
+    ) -> Vector3<Jet<N, S>> {
         Vector3::new(
             Jet::variable(self.0.x, o),
             Jet::variable(self.0.y, o + 1),
