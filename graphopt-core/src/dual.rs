@@ -15,9 +15,10 @@
 //! operation) and its current release moved to nalgebra 0.35, which would pin two nalgebra
 //! versions in the workspace. A plain `[f64; N]` is 1.46× faster and has no dependency.
 //!
-//! In `benches/jacobians.rs` (5453 `EdgeSE2` of M3500, criterion) linearizing with the
-//! derive's autodiff costs 1.30× the hand-written analytic Jacobian (77 vs 59 ns/edge) and
-//! central differences 2.40× (141 ns/edge).
+//! In `benches/jacobians.rs` (pinned, one thread) the shipped edges' autodiff, on block-sparse
+//! jets, costs 0.94-0.99× their hand-written analytic Jacobian for `EdgeSE2` (M3500), 2.0-2.6×
+//! for `EdgeSE3` (sphere2500) and 1.4-1.7× for the BAL projection (Ladybug-49); central
+//! differences cost 4.4×, 18× and 125× (the README's table).
 //!
 //! ## nalgebra
 //!
@@ -44,15 +45,20 @@ use num_traits::{Num, One, Zero};
 ///
 /// ## Which lanes can be nonzero
 ///
-/// A jet also records which pairs of lanes ("chunks", lanes `2c, 2c + 1`: one SSE register)
-/// may be nonzero; the others are exactly zero and no operation reads or computes them. An
+/// A block-sparse jet (`S = true`, `Jet<N, true>`) also records which chunks of lanes may be
+/// nonzero (single lanes up to `N = 6`, else pairs `2c, 2c + 1`: one SSE register); the others
+/// are exactly zero and no operation reads or computes them. A dense jet (`S = false`, the
+/// default) counts every lane as nonzero and carries no branches at all. An
 /// edge's jets start as its vertices' seeded lifts, each nonzero only on its own vertex's
 /// lanes, so that a product of a term of `Xᵢ` by a term of `Xⱼ` costs one product per lane,
 /// not two and a sum, and a term of `Xᵢ` alone touches none of `Xⱼ`'s lanes. Inside one
 /// inlined error function these masks are compile-time constants: the branches on them fold
 /// away, and what remains is the block-sparse arithmetic the edge's structure allows, written
 /// once for any `N`. The masks are only ever conservative (a set bit may cover zeros), so the
-/// lanes are those of a dense jet; beyond 128 lanes every chunk counts as nonzero.
+/// lanes are those of a dense jet; beyond 128 lanes every chunk counts as nonzero. Where the
+/// error function is not inlined into the Jacobian's loop, the masks are runtime values and
+/// every operation branches on them: that is why the derive's default stays dense and
+/// `jacobian = "autodiff-sparse"` opts in (measured in the README).
 #[derive(Clone, Copy)]
 pub struct Jet<const N: usize, const S: bool = false> {
     /// The value.
@@ -60,7 +66,7 @@ pub struct Jet<const N: usize, const S: bool = false> {
     /// The partial derivatives with respect to the `N` seeded inputs (read with
     /// [`Jet::eps`], written with [`Jet::new`], [`Jet::seeded`], [`Jet::set_lane`]).
     eps: [f64; N],
-    /// Bit `c` set: lanes `2c, 2c + 1` may be nonzero; clear: both are zero.
+    /// Bit `c` set: the lanes of chunk `c` may be nonzero; clear: they are zero.
     nz: u64,
 }
 

@@ -86,6 +86,7 @@
 //! | `dim = E` | error dimension, `E ≥ 1` |
 //! | `error = path` | `fn(&self, &A<T>, &B<T>, ...) -> SVector<T, E>`, generic over `T: Real` for autodiff, with `f64` vertices otherwise |
 //! | `jacobian = "autodiff"` | default: forward-mode dual numbers `Jet<D>`, `D = Σ dim(Vᵢ)` |
+//! | `jacobian = "autodiff-sparse"` | block-sparse jets `Jet<D, true>`: each vertex's lanes apart, so products across vertices skip the zeros; pays when the error function inlines (mark it `#[inline(always)]`), costs branches when it does not |
 //! | `jacobian = "numeric"` | central differences through each vertex's `oplus` |
 //! | `jacobian = "analytic"` | with `jacobians = path`: `fn(&self, &A, &B, ...) -> (SMatrix<f64, E, dim(A)>, SMatrix<f64, E, dim(B)>, ...)`, one block per vertex, always a tuple |
 //! | `crate = path` | optional: where the core crate is (see *Finding the core* below) |
