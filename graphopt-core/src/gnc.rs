@@ -136,7 +136,10 @@ pub struct GncOptions {
     /// Iterations of the inner solve of each stage at most (100, and never more than the
     /// optimizer's own limit).
     pub stage_iterations: usize,
-    /// Iterations of the first, unweighted solve at most (`None`: as a stage).
+    /// Iterations of the first, unweighted solve at most (`None`: as a stage). `Some(0)` skips
+    /// it: the first weights come from the residuals of the estimate given, which is what a
+    /// start that already left the false closures out wants
+    /// (`graphopt_types::init::start_gnc`).
     pub initial_iterations: Option<usize>,
     /// A stage's inner solve, and the first unweighted one, stop at an iteration that lowers
     /// the weighted cost by less than this fraction (0.1; GTSAM solves each stage to its
@@ -355,7 +358,7 @@ impl Optimizer {
         let mut stage_iterations = Vec::new();
         let first = (
             gnc.stage_relative_tolerance,
-            gnc.initial_iterations.unwrap_or(stage.1).max(1),
+            gnc.initial_iterations.unwrap_or(stage.1),
         );
         let mut total = self.solve_stage(graph, &mut system, first, user)?;
         stage_iterations.push(total.iterations);

@@ -461,6 +461,15 @@ impl Graph {
         }
     }
 
+    /// Where the edges of type `Ed` start in the order of
+    /// [`edge_vertex_lists`](Self::edge_vertex_lists) (the order of the per-edge vectors:
+    /// weights, squared errors): edge `k` of [`edges_of`](Self::edges_of) is entry
+    /// `offset + k`. `None` if the graph has no such edge.
+    pub fn edge_offset_of<Ed: Edge<E, D>, const E: usize, const D: usize>(&self) -> Option<usize> {
+        let &f = self.family_index.get(&TypeId::of::<Ed>())?;
+        Some(self.families[..f].iter().map(|f| f.len()).sum())
+    }
+
     /// Holds a vertex constant (it is left out of the linear system), or releases it.
     pub fn set_fixed(&mut self, id: impl Into<AnyVertexId>, fixed: bool) {
         let id = id.into();

@@ -246,8 +246,11 @@ pub struct Settings {
     /// Reject outliers by graduated non-convexity instead of a plain optimization
     /// ([`Optimizer::optimize_gnc`]): no width to tune; odometry (edges between consecutive
     /// file ids) and priors are the known inliers. g2o and TORO graphs only; excludes
-    /// [`robust`](Self::robust). Under [`Guess::Auto`] the file's estimate is kept: the global
-    /// initialization has no outlier model, so false closures would bend it.
+    /// [`robust`](Self::robust). Under [`Guess::Auto`] a 3D pose graph starts from the robust
+    /// global initialization ([`graphopt_types::init::start_gnc`]) when its truncated cost is
+    /// lower than the file's, and GNC then skips its first unweighted solve; 2D graphs keep the
+    /// file's estimate (the plain global initialization has no outlier model, so false closures
+    /// would bend it).
     pub gnc: Option<GncOptions>,
 }
 
@@ -676,11 +679,34 @@ impl Problem {
         if let Some(id) = gauge_fixed {
             notify(Event::GaugeFixed(id));
         }
-        let guess = match (settings.guess, &settings.gnc) {
-            (Guess::Auto, Some(_)) => Guess::None,
-            (g, _) => g,
+        // With GNC, `auto` is the robust global start (3D pose graphs), whose estimate already
+        // leaves the false closures out: GNC then decides from its residuals, with no first
+        // unweighted solve (which would pull the estimate back towards the false closures).
+        let mut gnc_settings = settings.gnc.clone();
+        let start = match (settings.guess, &mut gnc_settings, &mut self.model) {
+            (Guess::Auto, Some(gnc), Model::Graph(g)) => {
+                let ids = &g.file_ids;
+                let known_inlier = graphopt_core::gnc::sequential_inliers(ids);
+                let known: Vec<bool> = g
+                    .graph
+                    .edge_vertex_lists()
+                    .map(|vs| known_inlier(&vs))
+                    .collect();
+                let p = gnc.inlier_probability;
+                let r =
+                    graphopt_types::init::start_gnc(&mut g.graph, &known, p).map_err(|source| {
+                        ProblemError::Guess {
+                            name: self.name.clone(),
+                            source,
+                        }
+                    })?;
+                if r.start == Start::GlobalRobust && gnc.initial_iterations.is_none() {
+                    gnc.initial_iterations = Some(0);
+                }
+                Some(r)
+            }
+            (guess, _, _) => self.start(guess)?,
         };
-        let start = self.start(guess)?;
         if let Some(r) = &start {
             notify(Event::Start(r.clone()));
         }
@@ -711,7 +737,7 @@ impl Problem {
             source,
         };
         let started = std::time::Instant::now();
-        let (mut summary, gnc) = match (&settings.gnc, &mut self.model) {
+        let (mut summary, gnc) = match (&gnc_settings, &mut self.model) {
             (Some(gnc), Model::Graph(g)) => {
                 self.system = None;
                 let ids = &g.file_ids;

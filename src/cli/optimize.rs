@@ -96,7 +96,9 @@ pub struct Args {
     /// Reject outliers by graduated non-convexity, with no width to tune: `tls` (truncated least
     /// squares, the default for `--gnc` alone) or `gm` (Geman-McClure). Odometry (edges between
     /// consecutive ids) and priors are known inliers; the inlier threshold of an edge is the
-    /// 0.999 chi-square quantile of its dimension; `--guess auto` keeps the file's estimate. The
+    /// 0.999 chi-square quantile of its dimension; `--guess auto` starts 3D pose graphs from the
+    /// robust global initialization (GNC on the rotations first) when its truncated cost is lower,
+    /// and keeps the file's estimate otherwise and in 2D. The
     /// stats JSON then reports `rejected_edges` (weight < 0.5) and `rejected_edge_ids`; `-o`
     /// keeps every edge unless --drop-rejected.
     #[arg(long, value_name = "LOSS", num_args = 0..=1, default_missing_value = "tls",

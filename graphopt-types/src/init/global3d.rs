@@ -20,6 +20,7 @@
 //! (the unknowns are the same), factored by the sparse Cholesky the optimizer uses.
 //! Vertices that the tree from the fixed poses does not reach keep their estimate.
 
+use graphopt_core::gnc::{chi2_quantile, weight_with, GncLoss, GncSchedule, REJECTED_BELOW};
 use graphopt_core::Graph;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -54,6 +55,58 @@ fn project(m: &Matrix3<f64>) -> Matrix3<f64> {
 /// assert!(g.chi2() < 1e-20);
 /// ```
 pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
+    global_3d_impl(graph, None).map(|r| r.vertices_set)
+}
+
+/// What [`global_3d_robust`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobustStart {
+    /// Vertices whose estimate was set.
+    pub vertices_set: usize,
+    /// The weight the rotation stage gave each edge, in the order of
+    /// [`Graph::edge_vertex_lists`]: 0 or 1 for the `EdgeSE3` it decided, 1 for the known
+    /// inliers and every other edge.
+    pub weights: Vec<f64>,
+    /// Graduated non-convexity stages on the rotations (after the first, unweighted solve).
+    pub stages: usize,
+}
+
+/// [`global_3d`] made robust to false loop closures: graduated non-convexity (truncated least
+/// squares, [`graphopt_core::gnc`]'s weights) on the chordal rotation problem, then the
+/// positions with the edges it rejected left out.
+///
+/// The rotation stages use GTSAM's linear schedule (`μ ← 1.4 μ`, about 30 stages): they cost
+/// one 3×3-block refactor each, and the superlinear schedule (about 10 stages) decided too
+/// early here: on 1000-pose sphere worlds with 20 % and 50 % false closures it rejected 295
+/// and 686 edges for 198 and 496 false ones; the linear one 202 and 500 at most.
+///
+/// Why rotations first: a false loop closure with a random rotation contradicts the rotations
+/// its loop composes, and the rotation problem is linear (each stage one numeric refactor of a
+/// 3×3-block system and three solves), so its GNC is cheap and starts from a convex problem.
+/// The nonlinear GNC that follows then starts near the genuine solution, where the false
+/// closures' residuals stand far above every genuine one, instead of from an odometry chain
+/// whose drift makes the two alike (the README's sphere worlds).
+///
+/// `known_inlier[k]` (in the order of [`Graph::edge_vertex_lists`]) keeps edge `k` at weight 1
+/// (the odometry); the threshold of the rotational residual `s = w ‖Rⱼ − Rᵢ R_z‖²_F / 2`
+/// (`w = trace(Ω_qq) / 12`, so that `s ≈ w θ²`, the rotational part of the edge's `eᵀΩe`) is
+/// the χ² quantile of 3 degrees of freedom at `inlier_probability`.
+///
+/// # Panics
+/// If `known_inlier` does not hold one entry per edge.
+pub fn global_3d_robust(
+    graph: &mut Graph,
+    known_inlier: &[bool],
+    inlier_probability: f64,
+) -> Result<RobustStart, InitError> {
+    assert_eq!(known_inlier.len(), graph.num_edges(), "one flag per edge");
+    global_3d_impl(graph, Some((known_inlier, inlier_probability)))
+}
+
+fn global_3d_impl(
+    graph: &mut Graph,
+    robust: Option<(&[bool], f64)>,
+) -> Result<RobustStart, InitError> {
     let families = Families {
         planar: false,
         spatial: true,
@@ -81,8 +134,12 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
             (_, None) => Some(Matrix3::zeros()),
         })
         .collect();
+    let offset = graph.edge_offset_of::<EdgeSE3, 6, 12>().unwrap_or(0);
     let mut relations = Vec::new();
-    for e in graph.edges_of::<EdgeSE3, 6, 12>() {
+    // Per relation: the edge's index (order of `edge_vertex_lists`) and its isotropic weight.
+    let mut of_edge = Vec::new();
+    let mut base = Vec::new();
+    for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if !(t.reached[i] && t.reached[j]) {
             continue;
@@ -100,16 +157,75 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
             c: Matrix3::zeros(),
             w: Matrix3::from_diagonal_element(w),
         });
+        of_edge.push(offset + k);
+        base.push(w);
     }
     let mut prepared = None;
+    let rotations = |graph: &Graph, relaxed: &[Matrix3<f64>]| -> Vec<Matrix3<f64>> {
+        (0..n)
+            .map(|v| match (known[v], pose(graph, v)) {
+                (true, Some(x)) => x.rotation_matrix(),
+                (false, Some(_)) => project(&relaxed[v].transpose()),
+                _ => Matrix3::identity(),
+            })
+            .collect()
+    };
     let relaxed = solve(&rot_known, &relations, &mut prepared)?;
-    let rotation: Vec<Matrix3<f64>> = (0..n)
-        .map(|v| match (known[v], pose(graph, v)) {
-            (true, Some(x)) => x.rotation_matrix(),
-            (false, Some(_)) => project(&relaxed[v].transpose()),
-            _ => Matrix3::identity(),
-        })
-        .collect();
+    let mut rotation = rotations(graph, &relaxed);
+    let mut weights = vec![1.0; graph.num_edges()];
+    let mut stages = 0;
+    if let Some((known_inlier, probability)) = robust {
+        let c2 = chi2_quantile(probability, 3);
+        let undecided: Vec<usize> = (0..relations.len())
+            .filter(|&r| !known_inlier[of_edge[r]])
+            .collect();
+        // The rotational residual of relation r: a = R_zᵀ, so R_z = aᵀ.
+        let residuals =
+            |relations: &[Relation<3, 3>], rotation: &[Matrix3<f64>], s: &mut Vec<f64>| {
+                s.clear();
+                s.extend(relations.iter().zip(&base).map(|(r, w)| {
+                    w * (rotation[r.j] - rotation[r.i] * r.a.transpose()).norm_squared() / 2.0
+                }));
+            };
+        let mut s = Vec::new();
+        residuals(&relations, &rotation, &mut s);
+        let mu0 = undecided
+            .iter()
+            .filter(|&&r| 2.0 * s[r] > c2)
+            .map(|&r| c2 / (2.0 * s[r] - c2))
+            .fold(f64::INFINITY, f64::min);
+        if mu0.is_finite() {
+            let mut mu = mu0.max(1e-6);
+            let mut rw = vec![1.0; relations.len()];
+            let mut prev_cost = f64::INFINITY;
+            while stages < 1000 {
+                stages += 1;
+                for &r in &undecided {
+                    rw[r] = weight_with(GncLoss::Tls, GncSchedule::Linear, s[r], c2, mu);
+                    relations[r].w = Matrix3::from_diagonal_element(base[r] * rw[r]);
+                }
+                let relaxed = solve(&rot_known, &relations, &mut prepared)?;
+                rotation = rotations(graph, &relaxed);
+                residuals(&relations, &rotation, &mut s);
+                let cost: f64 = (0..s.len()).map(|r| rw[r] * s[r]).sum();
+                let settled = undecided
+                    .iter()
+                    .all(|&r| (rw[r] - rw[r].round()).abs() <= 1e-4);
+                if settled
+                    || (prev_cost.is_finite()
+                        && (cost - prev_cost).abs() <= 1e-5 * prev_cost.max(1e-7))
+                {
+                    break;
+                }
+                prev_cost = cost;
+                mu = (1.4 * mu).min(1e16);
+            }
+            // The decisions are final: an edge is kept iff its weight is at least one half.
+            for &r in &undecided {
+                weights[of_edge[r]] = if rw[r] >= REJECTED_BELOW { 1.0 } else { 0.0 };
+            }
+        }
+    }
 
     // 2. Translations (and landmarks) given the rotations.
     let pos_known: Vec<Option<Vector3<f64>>> = (0..n)
@@ -126,7 +242,7 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
         })
         .collect();
     let mut relations = Vec::new();
-    for e in graph.edges_of::<EdgeSE3, 6, 12>() {
+    for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
             let r = rotation[i] * e.measurement.rotation_matrix();
@@ -136,7 +252,7 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
                 j,
                 a: Matrix3::identity(),
                 c: rotation[i] * e.measurement.translation(),
-                w: r * omega * r.transpose(),
+                w: r * omega * r.transpose() * weights[offset + k],
             });
         }
     }
@@ -171,5 +287,9 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
         }
         set += 1;
     }
-    Ok(set)
+    Ok(RobustStart {
+        vertices_set: set,
+        weights,
+        stages,
+    })
 }

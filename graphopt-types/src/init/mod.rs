@@ -26,7 +26,7 @@ use graphopt_core::{Graph, OptimizeError, SolverError};
 use thiserror::Error;
 
 pub use global2d::global_2d;
-pub use global3d::global_3d;
+pub use global3d::{global_3d, global_3d_robust, RobustStart};
 pub use spanning_tree::spanning_tree;
 
 /// Which initial guess to compute.
@@ -87,15 +87,19 @@ pub enum Start {
     Global,
     /// The spanning-tree guess.
     SpanningTree,
+    /// The global initialization made robust to false loop closures ([`start_gnc`]).
+    GlobalRobust,
 }
 
 impl Start {
-    /// A stable name (the stats JSON's `start`): `file`, `global` or `spanning-tree`.
+    /// A stable name (the stats JSON's `start`): `file`, `global`, `spanning-tree` or
+    /// `global-robust`.
     pub fn as_str(self) -> &'static str {
         match self {
             Start::File => "file",
             Start::Global => "global",
             Start::SpanningTree => "spanning-tree",
+            Start::GlobalRobust => "global-robust",
         }
     }
 }
@@ -177,6 +181,81 @@ pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> 
                     Ok(report(Start::File, file_chi2, None, 0, Some(e.to_string())))
                 }
             }
+        }
+    }
+}
+
+/// The start of graduated non-convexity when the guess is [`Guess::Auto`]: a 3D pose graph
+/// gets the robust global initialization ([`global_3d_robust`]: GNC on the rotations, then the
+/// positions without the edges it rejected), kept when its truncated-least-squares cost
+/// `Σ_known s + Σ_other min(s, c̄²)` (the cost GNC minimizes, `c̄²` the χ² quantile of the edge's
+/// dimension at `inlier_probability`) is lower than the given estimate's; otherwise, and for 2D
+/// graphs, the given estimate stays (on the README's 2D worlds GNC from the odometry already
+/// ends at the outlier-free optimum, and LAGO's angle unwrapping along a spanning tree would
+/// follow false closures). `known_inlier` holds one flag per edge, in the order of
+/// [`Graph::edge_vertex_lists`].
+///
+/// # Panics
+/// If `known_inlier` does not hold one entry per edge.
+pub fn start_gnc(
+    graph: &mut Graph,
+    known_inlier: &[bool],
+    inlier_probability: f64,
+) -> Result<StartReport, InitError> {
+    let t = std::time::Instant::now();
+    let file_chi2 = graph.chi2();
+    let report = |start, start_chi2, guess_chi2, vertices_set, failure| StartReport {
+        start,
+        file_chi2,
+        start_chi2,
+        guess_chi2,
+        vertices_set,
+        seconds: t.elapsed().as_secs_f64(),
+        failure,
+    };
+    if graph.vertex_ids_of::<crate::VertexSE3>().is_empty() {
+        return Ok(report(Start::File, file_chi2, None, 0, None));
+    }
+    let thresholds: Vec<f64> = graph
+        .edge_error_dims()
+        .into_iter()
+        .map(|d| graphopt_core::gnc::chi2_quantile(inlier_probability, d))
+        .collect();
+    let tls_cost = |graph: &Graph| {
+        let mut s = Vec::new();
+        graph.edge_squared_errors(&mut s);
+        (0..s.len())
+            .map(|k| {
+                if known_inlier[k] {
+                    s[k]
+                } else {
+                    s[k].min(thresholds[k])
+                }
+            })
+            .sum::<f64>()
+    };
+    let before = tls_cost(graph);
+    let saved = graph.snapshot();
+    match global_3d_robust(graph, known_inlier, inlier_probability) {
+        Ok(r) => {
+            let after = tls_cost(graph);
+            let chi2 = graph.chi2();
+            if after.is_finite() && after < before {
+                Ok(report(
+                    Start::GlobalRobust,
+                    chi2,
+                    Some(chi2),
+                    r.vertices_set,
+                    None,
+                ))
+            } else {
+                graph.restore(&saved);
+                Ok(report(Start::File, file_chi2, Some(chi2), 0, None))
+            }
+        }
+        Err(e) => {
+            graph.restore(&saved);
+            Ok(report(Start::File, file_chi2, None, 0, Some(e.to_string())))
         }
     }
 }
