@@ -82,10 +82,16 @@ impl BlockFactor {
         let missing = || SolverError::Factorization("block factor: block missing from L".into());
         // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
         // block (J, I), local row c − start(J), local column r − start(I).
+        // Each block of H is looked up once, not once per scalar entry.
         let mut scatter = Vec::with_capacity(pattern.nnz());
+        let mut block_of = Vec::new();
         for jb in 0..nb {
             let block_rows =
                 &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]];
+            block_of.clear();
+            for &ib in block_rows {
+                block_of.push(position(jb, ib).ok_or_else(missing)?);
+            }
             for c in start[jb]..start[jb] + dim[jb] {
                 let mut k = 0;
                 for p in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
@@ -94,8 +100,7 @@ impl BlockFactor {
                     while start[block_rows[k]] + dim[block_rows[k]] <= r {
                         k += 1;
                     }
-                    let ib = block_rows[k];
-                    let blk = position(jb, ib).ok_or_else(missing)?;
+                    let (ib, blk) = (block_rows[k], block_of[k]);
                     scatter.push(
                         panel_base[ib]
                             + (r - start[ib]) * panel_rows[ib]
@@ -105,20 +110,68 @@ impl BlockFactor {
                 }
             }
         }
+        // The targets of column j's updates: for its off-diagonal blocks a ≤ b, the position
+        // of row b in column a. They are found target column by target column: column a's
+        // rows are scattered into a dense map once, and every column j with a block in row a
+        // (L's row structure, the transpose of the column lists) reads its targets from it,
+        // one lookup per pair. A binary search per pair cost as much as one numeric
+        // factorization (2D worlds: 21-31 % of an optimization's profile), a forward walk per
+        // (j, a) half of that; this a quarter (callgrind, simulated 10,000-pose 2D world, the
+        // whole symbolic analysis: 765 M instructions → 337 M → 199 M).
+        let offdiag = |j: usize| col_ptr[j + 1] - col_ptr[j] - 1;
         let mut update_ptr = Vec::with_capacity(nb + 1);
-        let mut update_target = Vec::new();
-        update_ptr.push(0);
+        update_ptr.push(0usize);
         for j in 0..nb {
-            let off = &rows[col_ptr[j] + 1..col_ptr[j + 1]];
-            for (a, &ia) in off.iter().enumerate() {
-                for &ib in &off[a..] {
-                    update_target.push(position(ib, ia).ok_or_else(missing)? as u32);
+            let k = offdiag(j);
+            update_ptr.push(update_ptr[j] + k * (k + 1) / 2);
+        }
+        let pairs = update_ptr[nb];
+        if pairs > u32::MAX as usize || rows.len() > u32::MAX as usize {
+            return Err(SolverError::Factorization("block factor: too large".into()));
+        }
+        // Row structure: for each block row a, the columns j < a holding it and its index
+        // among j's off-diagonal blocks.
+        let mut row_ptr = vec![0usize; nb + 1];
+        for j in 0..nb {
+            for &a in &rows[col_ptr[j] + 1..col_ptr[j + 1]] {
+                row_ptr[a + 1] += 1;
+            }
+        }
+        for a in 0..nb {
+            row_ptr[a + 1] += row_ptr[a];
+        }
+        let mut fill = row_ptr.clone();
+        let mut in_row = vec![(0u32, 0u32); row_ptr[nb]];
+        for j in 0..nb {
+            for (t, &a) in rows[col_ptr[j] + 1..col_ptr[j + 1]].iter().enumerate() {
+                in_row[fill[a]] = (j as u32, t as u32);
+                fill[a] += 1;
+            }
+        }
+        let mut update_target = vec![0u32; pairs];
+        let mut map = vec![u32::MAX; nb];
+        for ia in 0..nb {
+            let base = col_ptr[ia];
+            for (p, &r) in rows[base..col_ptr[ia + 1]].iter().enumerate() {
+                map[r] = (base + p) as u32;
+            }
+            for &(j, a) in &in_row[row_ptr[ia]..row_ptr[ia + 1]] {
+                let (j, a) = (j as usize, a as usize);
+                let off = &rows[col_ptr[j] + 1..col_ptr[j + 1]];
+                let k = off.len();
+                // Pairs (a', b) of column j with a' < a come first: Σ (k − a') of them.
+                let o = update_ptr[j] + a * k - a * a.saturating_sub(1) / 2;
+                for (t, &ib) in off[a..].iter().enumerate() {
+                    let m = map[ib];
+                    if m == u32::MAX {
+                        return Err(missing());
+                    }
+                    update_target[o + t] = m;
                 }
             }
-            update_ptr.push(update_target.len());
-        }
-        if update_target.len() > u32::MAX as usize || rows.len() > u32::MAX as usize {
-            return Err(SolverError::Factorization("block factor: too large".into()));
+            for &r in &rows[base..col_ptr[ia + 1]] {
+                map[r] = u32::MAX;
+            }
         }
         Ok(Self {
             dim,
