@@ -257,6 +257,22 @@ pub fn chi2_quantile(p: f64, dofs: usize) -> f64 {
         .inverse_cdf(p)
 }
 
+/// The truncated-least-squares cost GNC minimizes, `Σ_known s + Σ_other min(s, c̄²)`, of the
+/// squared errors `s` ([`Graph::edge_squared_errors`]) with each edge's threshold and
+/// known-inlier flag (all three in the order of [`Graph::edge_vertex_lists`]).
+///
+/// ```
+/// let cost = graphopt_core::gnc::tls_cost(&[1.0, 50.0, 50.0], &[10.0; 3], &[false, false, true]);
+/// assert_eq!(cost, 1.0 + 10.0 + 50.0);
+/// ```
+pub fn tls_cost(s: &[f64], thresholds: &[f64], known_inlier: &[bool]) -> f64 {
+    s.iter()
+        .zip(thresholds)
+        .zip(known_inlier)
+        .map(|((&s, &c2), &known)| if known { s } else { s.min(c2) })
+        .sum()
+}
+
 /// The default known inliers of a pose graph: unary edges (priors) and edges whose first two
 /// vertices have consecutive ids (odometry), as g2o's `-nonSequential` splits them. `ids[v]` is
 /// the id of the vertex with index `v` (a g2o file's ids, `G2oGraph::file_ids`).
@@ -440,17 +456,7 @@ impl Optimizer {
         let mut readmitted = 0;
         if gnc.loss == GncLoss::Tls && gnc.readmit_below > 0.0 && stages > 0 {
             graph.edge_squared_errors(&mut s);
-            let tls_cost = |s: &[f64]| -> f64 {
-                (0..s.len())
-                    .map(|k| {
-                        if known[k] {
-                            s[k]
-                        } else {
-                            s[k].min(thresholds[k])
-                        }
-                    })
-                    .sum()
-            };
+            let tls_cost = |s: &[f64]| tls_cost(s, &thresholds, &known);
             let candidates: Vec<usize> = undecided
                 .iter()
                 .copied()

@@ -137,18 +137,24 @@ pub struct StartReport {
 /// also ended at a chi2 no higher).
 pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> {
     let t = std::time::Instant::now();
+    let poses = !graph.vertex_ids_of::<crate::VertexSE2>().is_empty()
+        || !graph.vertex_ids_of::<crate::VertexSE3>().is_empty();
+    if guess == Guess::Auto && poses {
+        return Ok(keep_if_lower(
+            graph,
+            t,
+            Start::Global,
+            |g| initialize(g, Guess::Global),
+            |g| {
+                let chi2 = g.chi2();
+                (chi2, chi2)
+            },
+        ));
+    }
     let file_chi2 = graph.chi2();
-    let report = |start, start_chi2, guess_chi2, vertices_set, failure| StartReport {
-        start,
-        file_chi2,
-        start_chi2,
-        guess_chi2,
-        vertices_set,
-        seconds: t.elapsed().as_secs_f64(),
-        failure,
-    };
+    let report = reporter(t, file_chi2);
     match guess {
-        Guess::None => Ok(report(Start::File, file_chi2, None, 0, None)),
+        Guess::None | Guess::Auto => Ok(report(Start::File, file_chi2, None, 0, None)),
         Guess::SpanningTree | Guess::Global => {
             let set = initialize(graph, guess)?;
             let chi2 = graph.chi2();
@@ -159,28 +165,52 @@ pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> 
             };
             Ok(report(start, chi2, Some(chi2), set, None))
         }
-        Guess::Auto => {
-            let poses = !graph.vertex_ids_of::<crate::VertexSE2>().is_empty()
-                || !graph.vertex_ids_of::<crate::VertexSE3>().is_empty();
-            if !poses {
-                return Ok(report(Start::File, file_chi2, None, 0, None));
+    }
+}
+
+/// A report of a start begun at `t` from an estimate of chi2 `file_chi2`: called with the start
+/// kept, its chi2, the guess's chi2, the vertices set and why a guess failed.
+fn reporter(
+    t: std::time::Instant,
+    file_chi2: f64,
+) -> impl Fn(Start, f64, Option<f64>, usize, Option<String>) -> StartReport {
+    move |start, start_chi2, guess_chi2, vertices_set, failure| StartReport {
+        start,
+        file_chi2,
+        start_chi2,
+        guess_chi2,
+        vertices_set,
+        seconds: t.elapsed().as_secs_f64(),
+        failure,
+    }
+}
+
+/// Computes a guess with `guess` and keeps it only when its `score` (lower is better; the pair
+/// is `(score, chi2)`) is below the given estimate's; otherwise, or if it fails, restores the
+/// given estimate. `t` is when the caller started (the report's time).
+fn keep_if_lower(
+    graph: &mut Graph,
+    t: std::time::Instant,
+    start: Start,
+    guess: impl FnOnce(&mut Graph) -> Result<usize, InitError>,
+    score: impl Fn(&Graph) -> (f64, f64),
+) -> StartReport {
+    let (before, file_chi2) = score(graph);
+    let report = reporter(t, file_chi2);
+    let saved = graph.snapshot();
+    match guess(graph) {
+        Ok(set) => {
+            let (after, chi2) = score(graph);
+            if after.is_finite() && after < before {
+                report(start, chi2, Some(chi2), set, None)
+            } else {
+                graph.restore(&saved);
+                report(Start::File, file_chi2, Some(chi2), 0, None)
             }
-            let saved = graph.snapshot();
-            match initialize(graph, Guess::Global) {
-                Ok(set) => {
-                    let chi2 = graph.chi2();
-                    if chi2.is_finite() && chi2 < file_chi2 {
-                        Ok(report(Start::Global, chi2, Some(chi2), set, None))
-                    } else {
-                        graph.restore(&saved);
-                        Ok(report(Start::File, file_chi2, Some(chi2), 0, None))
-                    }
-                }
-                Err(e) => {
-                    graph.restore(&saved);
-                    Ok(report(Start::File, file_chi2, None, 0, Some(e.to_string())))
-                }
-            }
+        }
+        Err(e) => {
+            graph.restore(&saved);
+            report(Start::File, file_chi2, None, 0, Some(e.to_string()))
         }
     }
 }
@@ -203,61 +233,26 @@ pub fn start_gnc(
     inlier_probability: f64,
 ) -> Result<StartReport, InitError> {
     let t = std::time::Instant::now();
-    let file_chi2 = graph.chi2();
-    let report = |start, start_chi2, guess_chi2, vertices_set, failure| StartReport {
-        start,
-        file_chi2,
-        start_chi2,
-        guess_chi2,
-        vertices_set,
-        seconds: t.elapsed().as_secs_f64(),
-        failure,
-    };
     if graph.vertex_ids_of::<crate::VertexSE3>().is_empty() {
-        return Ok(report(Start::File, file_chi2, None, 0, None));
+        return start(graph, Guess::None);
     }
     let thresholds: Vec<f64> = graph
         .edge_error_dims()
         .into_iter()
         .map(|d| graphopt_core::gnc::chi2_quantile(inlier_probability, d))
         .collect();
-    let tls_cost = |graph: &Graph| {
-        let mut s = Vec::new();
-        graph.edge_squared_errors(&mut s);
-        (0..s.len())
-            .map(|k| {
-                if known_inlier[k] {
-                    s[k]
-                } else {
-                    s[k].min(thresholds[k])
-                }
-            })
-            .sum::<f64>()
-    };
-    let before = tls_cost(graph);
-    let saved = graph.snapshot();
-    match global_3d_robust(graph, known_inlier, inlier_probability) {
-        Ok(r) => {
-            let after = tls_cost(graph);
-            let chi2 = graph.chi2();
-            if after.is_finite() && after < before {
-                Ok(report(
-                    Start::GlobalRobust,
-                    chi2,
-                    Some(chi2),
-                    r.vertices_set,
-                    None,
-                ))
-            } else {
-                graph.restore(&saved);
-                Ok(report(Start::File, file_chi2, Some(chi2), 0, None))
-            }
-        }
-        Err(e) => {
-            graph.restore(&saved);
-            Ok(report(Start::File, file_chi2, None, 0, Some(e.to_string())))
-        }
-    }
+    Ok(keep_if_lower(
+        graph,
+        t,
+        Start::GlobalRobust,
+        |g| global_3d_robust(g, known_inlier, inlier_probability).map(|r| r.vertices_set),
+        |g| {
+            let mut s = Vec::new();
+            g.edge_squared_errors(&mut s);
+            let cost = graphopt_core::gnc::tls_cost(&s, &thresholds, known_inlier);
+            (cost, g.chi2())
+        },
+    ))
 }
 
 /// Why a global initialization failed.
