@@ -105,7 +105,10 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
             w: Matrix1::new(w),
         });
     }
-    let theta: Vec<f64> = solve(&angle_known, &relations, &mut None)?
+    // The position solve reuses the angles' AMD order when it has the same unknowns and pairs
+    // (pose graphs without landmarks).
+    let mut prepared = None;
+    let theta: Vec<f64> = solve(&angle_known, &relations, &mut prepared)?
         .iter()
         .map(|x| x[0])
         .collect();
@@ -152,7 +155,7 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
         }
     }
     // Vertices outside the tree take no part: they are "known" and in no relation.
-    let positions = solve(&pos_known, &relations, &mut None)?;
+    let positions = solve(&pos_known, &relations, &mut prepared)?;
 
     let mut set = 0;
     for &v in &t.order {

@@ -30,13 +30,18 @@ pub(crate) struct Relation<const N: usize, const K: usize> {
 
 /// The unknowns numbered in a fill-reducing order, their pattern and its symbolic analysis:
 /// computed by the first [`solve`] and reused by the next ones over the same unknowns and
-/// block size (3D: the rotations and the translations of the poses).
+/// block size (3D: the rotations and the translations of the poses). A solve over the same
+/// unknowns and pairs with another block size (2D: the angles, then the positions) keeps the
+/// order and redoes only the analysis.
 pub(crate) struct Prepared {
     unknown: Vec<bool>,
     dim: usize,
     block: Vec<usize>,
     pattern: BlockPattern,
     solver: SparseCholesky,
+    /// The related pairs of unknowns, in their first numbering, and the AMD order of them.
+    pairs: Vec<(usize, usize)>,
+    order: Vec<usize>,
 }
 
 impl Prepared {
@@ -46,6 +51,7 @@ impl Prepared {
     fn new<const N: usize, const K: usize>(
         unknown: Vec<bool>,
         relations: &[Relation<N, K>],
+        previous: Option<Prepared>,
     ) -> Result<Self, InitError> {
         let mut first = vec![usize::MAX; unknown.len()];
         let mut nb = 0;
@@ -70,8 +76,13 @@ impl Prepared {
             }
             adj
         };
-        let graph = BlockPattern::from_block_adjacency(vec![1; nb], adjacency(&|b| b))?;
-        let order = amd_order(&graph)?;
+        let order = match previous {
+            Some(p) if p.unknown == unknown && p.pairs == pairs => p.order,
+            _ => amd_order(&BlockPattern::from_block_adjacency(
+                vec![1; nb],
+                adjacency(&|b| b),
+            )?)?,
+        };
         let mut position = vec![0; nb];
         for (new, &old) in order.iter().enumerate() {
             position[old] = new;
@@ -92,6 +103,8 @@ impl Prepared {
             block,
             pattern,
             solver,
+            pairs,
+            order,
         })
     }
 }
@@ -117,7 +130,7 @@ pub(crate) fn solve<const N: usize, const K: usize>(
         .as_ref()
         .is_some_and(|p| p.dim == N && p.unknown == unknown)
     {
-        *prepared = Some(Prepared::new(unknown, relations)?);
+        *prepared = Some(Prepared::new(unknown, relations, prepared.take())?);
     }
     let p = prepared.as_mut().expect("prepared above");
     let (pattern, block) = (&p.pattern, &p.block);
