@@ -108,6 +108,35 @@ pub enum GncSchedule {
     SuperLinear,
 }
 
+impl GncSchedule {
+    /// The TLS `μ` of the stage after one at `mu`, moved by `step` (at most 1e16).
+    pub fn next_tls_mu(self, mu: f64, step: f64) -> f64 {
+        match self {
+            Self::SuperLinear if mu < 1.0 => mu.sqrt() * step,
+            Self::Linear | Self::SuperLinear => mu * step,
+        }
+        .min(1e16)
+    }
+}
+
+/// TLS's first `μ` (the paper's remark 5, as GTSAM): `c̄²/(2 s_max − c̄²)` from the edges whose
+/// weight is to be decided, given as `(s, c̄²)` pairs (the smallest over those with
+/// `2 s > c̄²`), at least 1e-6; `None` when no residual exceeds half its threshold.
+///
+/// ```
+/// use graphopt_core::gnc::tls_initial_mu;
+/// assert_eq!(tls_initial_mu([(1.0, 4.0), (6.0, 4.0)]), Some(0.5));
+/// assert_eq!(tls_initial_mu([(1.0, 4.0)]), None);
+/// ```
+pub fn tls_initial_mu(residuals: impl IntoIterator<Item = (f64, f64)>) -> Option<f64> {
+    let m = residuals
+        .into_iter()
+        .filter(|&(s, c2)| 2.0 * s > c2)
+        .map(|(s, c2)| c2 / (2.0 * s - c2))
+        .fold(f64::INFINITY, f64::min);
+    m.is_finite().then(|| m.max(1e-6))
+}
+
 /// Settings of graduated non-convexity. The defaults are the paper's and GTSAM's unless said.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GncOptions {
@@ -393,16 +422,7 @@ impl Optimizer {
         let undecided: Vec<usize> = (0..known.len()).filter(|&k| !known[k]).collect();
         let mut mu = match gnc.loss {
             GncLoss::Tls => {
-                let m = undecided
-                    .iter()
-                    .filter(|&&k| 2.0 * s[k] > thresholds[k])
-                    .map(|&k| thresholds[k] / (2.0 * s[k] - thresholds[k]))
-                    .fold(f64::INFINITY, f64::min);
-                if m.is_finite() {
-                    m.max(1e-6)
-                } else {
-                    -1.0
-                }
+                tls_initial_mu(undecided.iter().map(|&k| (s[k], thresholds[k]))).unwrap_or(-1.0)
             }
             GncLoss::GemanMcClure => undecided
                 .iter()
@@ -440,13 +460,10 @@ impl Optimizer {
                     stop = GncStop::MuConverged;
                     break;
                 }
-                mu = match (gnc.loss, gnc.schedule) {
-                    (GncLoss::Tls, GncSchedule::Linear) => mu * gnc.mu_step,
-                    (GncLoss::Tls, GncSchedule::SuperLinear) if mu < 1.0 => mu.sqrt() * gnc.mu_step,
-                    (GncLoss::Tls, GncSchedule::SuperLinear) => mu * gnc.mu_step,
-                    (GncLoss::GemanMcClure, _) => (mu / gnc.mu_step).max(1.0),
-                }
-                .min(1e16);
+                mu = match gnc.loss {
+                    GncLoss::Tls => gnc.schedule.next_tls_mu(mu, gnc.mu_step),
+                    GncLoss::GemanMcClure => (mu / gnc.mu_step).clamp(1.0, 1e16),
+                };
                 prev_cost = cost;
             }
         }

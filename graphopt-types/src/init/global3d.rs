@@ -20,7 +20,9 @@
 //! (the unknowns are the same), factored by the sparse Cholesky the optimizer uses.
 //! Vertices that the tree from the fixed poses does not reach keep their estimate.
 
-use graphopt_core::gnc::{chi2_quantile, weight_with, GncLoss, GncSchedule, REJECTED_BELOW};
+use graphopt_core::gnc::{
+    chi2_quantile, tls_initial_mu, weight_with, GncLoss, GncSchedule, REJECTED_BELOW,
+};
 use graphopt_core::Graph;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -189,13 +191,8 @@ fn global_3d_impl(
             };
         let mut s = Vec::new();
         residuals(&relations, &rotation, &mut s);
-        let mu0 = undecided
-            .iter()
-            .filter(|&&r| 2.0 * s[r] > c2)
-            .map(|&r| c2 / (2.0 * s[r] - c2))
-            .fold(f64::INFINITY, f64::min);
-        if mu0.is_finite() {
-            let mut mu = mu0.max(1e-6);
+        if let Some(mu0) = tls_initial_mu(undecided.iter().map(|&r| (s[r], c2))) {
+            let mut mu = mu0;
             let mut rw = vec![1.0; relations.len()];
             let mut prev_cost = f64::INFINITY;
             while stages < 1000 {
@@ -218,7 +215,7 @@ fn global_3d_impl(
                     break;
                 }
                 prev_cost = cost;
-                mu = (1.4 * mu).min(1e16);
+                mu = GncSchedule::Linear.next_tls_mu(mu, 1.4);
             }
             // The decisions are final: an edge is kept iff its weight is at least one half.
             for &r in &undecided {
