@@ -250,6 +250,8 @@ pub struct Incremental {
     rowmap: Vec<u32>,
     /// Scratch of the back-substitution: the row blocks' `Δ` of one column.
     gather: Vec<f64>,
+    /// Scratch of the row updates' Householder folding.
+    fold_scratch: front::FoldScratch,
     /// `Σ m²` over the frontal matrices of the last refactorization.
     last_front_entries: usize,
     /// Stale update matrices recomputed in the current update.
@@ -315,6 +317,7 @@ impl Incremental {
             edge_mark: Vec::new(),
             rowmap: Vec::new(),
             gather: Vec::new(),
+            fold_scratch: front::FoldScratch::default(),
             last_front_entries: 0,
             refreshed: 0,
             splits: 0,
@@ -1238,8 +1241,24 @@ impl Incremental {
             heap = vec![0.0; d];
             &mut heap
         };
-        for (c, xc) in x.iter_mut().enumerate() {
-            *xc = col.y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
+        if d == 3 {
+            // The three columns' sums in one pass over the gathered `Δ` (each loaded once
+            // instead of three times; each sum in `dot`'s order, so the same bits).
+            let [a, b, c] = dot3(
+                [
+                    &col.panel[d..m],
+                    &col.panel[m + d..2 * m],
+                    &col.panel[2 * m + d..3 * m],
+                ],
+                &xr,
+            );
+            x[0] = col.y[0] - a;
+            x[1] = col.y[1] - b;
+            x[2] = col.y[2] - c;
+        } else {
+            for (c, xc) in x.iter_mut().enumerate() {
+                *xc = col.y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
+            }
         }
         self.gather = xr;
         for c in (0..d).rev() {
@@ -1330,6 +1349,34 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
         tail += x * y;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Three [`dot`]s against one `b`, in one pass (each sum in `dot`'s order: the same bits).
+fn dot3(a: [&[f64]; 3], b: &[f64]) -> [f64; 3] {
+    let n = b.len();
+    debug_assert!(a.iter().all(|x| x.len() == n));
+    let mut acc = [[0.0f64; 4]; 3];
+    let full = n - n % 4;
+    let mut i = 0;
+    while i < full {
+        let y = &b[i..i + 4];
+        for (accj, aj) in acc.iter_mut().zip(&a) {
+            let x = &aj[i..i + 4];
+            for k in 0..4 {
+                accj[k] += x[k] * y[k];
+            }
+        }
+        i += 4;
+    }
+    let mut out = [0.0; 3];
+    for ((o, accj), aj) in out.iter_mut().zip(&acc).zip(&a) {
+        let mut tail = 0.0;
+        for (x, y) in aj[full..].iter().zip(&b[full..]) {
+            tail += x * y;
+        }
+        *o = (accj[0] + accj[1]) + (accj[2] + accj[3]) + tail;
+    }
+    out
 }
 
 /// Appends a vertex-sized block. For the dimensions of the shipped vertices the copy has a

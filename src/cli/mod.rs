@@ -94,6 +94,11 @@ pub fn failure(e: graphopt_problem::ProblemError) -> Failure {
 }
 
 /// Writes `json` (pretty-printed) to `path` atomically: the `--stats` files.
+/// Writes a text file atomically (a failed write keeps an existing file).
+pub fn write_text(path: &std::path::Path, text: &str) -> Result<(), Failure> {
+    graphopt_problem::write_atomic(path, text.as_bytes()).map_err(|e| (EXIT_OUTPUT, e.to_string()))
+}
+
 pub fn write_json(path: &std::path::Path, json: &serde_json::Value) -> Result<(), Failure> {
     graphopt_problem::write_atomic(
         path,

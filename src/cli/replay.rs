@@ -27,6 +27,11 @@ pub struct Args {
     /// library's (GTSAM's 0.001).
     #[arg(long, value_name = "X")]
     wildfire_threshold: Option<f64>,
+    /// Write one CSV line per update here (its wall time and what it redid: new edges,
+    /// relinearized vertices, affected columns, in place or refactored, front entries,
+    /// recomputed deltas), to see where the latency tail comes from.
+    #[arg(long, value_name = "CSV")]
+    trace: Option<PathBuf>,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -45,8 +50,31 @@ pub fn run(args: Args) -> Result<(), Failure> {
     };
     let quiet = args.quiet;
     let mut next = 0;
+    let mut trace = String::new();
+    if args.trace.is_some() {
+        trace.push_str("update,seconds,new_edges,relinearized,linearized_edges,affected,in_place,full,split,refreshed,front_entries,recomputed,factor_entries\n");
+    }
     let report = p
-        .replay(&options, |done, total, _| {
+        .replay(&options, |done, total, s| {
+            if args.trace.is_some() {
+                use std::fmt::Write;
+                let _ = writeln!(
+                    trace,
+                    "{done},{:.6e},{},{},{},{},{},{},{},{},{},{},{}",
+                    s.seconds,
+                    s.new_edges,
+                    s.relinearized,
+                    s.linearized_edges,
+                    s.affected,
+                    s.in_place as u8,
+                    s.full as u8,
+                    s.split,
+                    s.refreshed,
+                    s.front_entries,
+                    s.recomputed,
+                    s.factor_entries
+                );
+            }
             // About twenty progress lines, and the last one.
             if !quiet && (done >= next || done == total) {
                 eprintln!("replay: {done}/{total} updates");
@@ -75,6 +103,9 @@ pub fn run(args: Args) -> Result<(), Failure> {
     }
     if let Some(path) = &args.stats {
         super::write_json(path, &stats_json(&p, &report))?;
+    }
+    if let Some(path) = &args.trace {
+        super::write_text(path, &trace)?;
     }
     if let Some(path) = &args.output {
         p.write(path).map_err(failure)?;

@@ -237,6 +237,34 @@ pub(crate) fn subtract_gram(g: &[f64], s: usize, k: usize, update: &mut [f64]) {
     }
 }
 
+/// Buffers of [`fold_rows`], kept between calls: a row update folds into a few hundred
+/// columns, and six small allocations per column cost as much as the folding of short ones.
+/// Their contents on entry do not matter.
+#[derive(Default)]
+pub(crate) struct FoldScratch {
+    /// `Tᵀ W` (`d × (m − d)`).
+    w: Vec<f64>,
+    /// The reflectors' parts on the rows (`na × d`).
+    vb: Vec<f64>,
+    taus: Vec<f64>,
+    /// One reflector's part on the rows (`na`).
+    v: Vec<f64>,
+    /// `T` (`d × d`) and `Vᵀ v` (`d`).
+    tm: Vec<f64>,
+    vtv: Vec<f64>,
+    /// `P = Tᵀ V_Bᵀ` (`d × na`).
+    pm: Vec<f64>,
+    /// One reflected row of `Lᵀ` (`m`).
+    s: Vec<f64>,
+}
+
+/// Clears `v` and fills it with `n` zeros (no allocation once it is large enough).
+fn zeroed(v: &mut Vec<f64>, n: usize) -> &mut [f64] {
+    v.clear();
+    v.resize(n, 0.0);
+    v
+}
+
 /// [`fold_rows`] applies its reflections to the factor's rows below the diagonal block
 /// (`m − d` of them) by faer's matrix products when there are at least this many.
 pub(crate) const BLOCKED_FOLD_ROWS: usize = 48;
@@ -257,12 +285,12 @@ pub(crate) fn fold_rows(
     na: usize,
     y: &mut [f64],
     z: &mut [f64],
-    scratch: &mut Vec<f64>,
+    scratch: &mut FoldScratch,
 ) {
     if m - d >= BLOCKED_FOLD_ROWS {
         fold_rows_blocked(panel, m, d, b, na, y, z, scratch);
     } else {
-        fold_rows_plain(panel, m, d, b, na, y, z);
+        fold_rows_plain(panel, m, d, b, na, y, z, scratch);
     }
 }
 
@@ -281,6 +309,7 @@ fn reflector(alpha: f64, b: &[f64], na: usize, m: usize, t: usize) -> Option<(f6
 }
 
 /// [`fold_rows`] one reflection at a time over whole rows (for short columns).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fold_rows_plain(
     panel: &mut [f64],
     m: usize,
@@ -289,9 +318,10 @@ pub(crate) fn fold_rows_plain(
     na: usize,
     y: &mut [f64],
     z: &mut [f64],
+    scratch: &mut FoldScratch,
 ) {
-    let mut v = vec![0.0; na];
-    let mut s = Vec::with_capacity(m);
+    let FoldScratch { v, s, .. } = scratch;
+    let v = zeroed(v, na);
     for t in 0..d {
         let Some((tau, v0)) = reflector(panel[t * m + t], b, na, m, t) else {
             continue;
@@ -307,15 +337,15 @@ pub(crate) fn fold_rows_plain(
             }
         }
         s.iter_mut().for_each(|x| *x *= tau);
-        for (x, &sv) in panel[t * m + t..(t + 1) * m].iter_mut().zip(&s) {
+        for (x, &sv) in panel[t * m + t..(t + 1) * m].iter_mut().zip(s.iter()) {
             *x -= sv;
         }
         for (a, &va) in v.iter().enumerate() {
-            for (x, &sv) in b[a * m + t..(a + 1) * m].iter_mut().zip(&s) {
+            for (x, &sv) in b[a * m + t..(a + 1) * m].iter_mut().zip(s.iter()) {
                 *x -= va * sv;
             }
         }
-        apply_to_rhs(tau, &v, t, y, z);
+        apply_to_rhs(tau, v, t, y, z);
     }
     positive_diagonal(panel, m, d, y);
 }
@@ -351,7 +381,6 @@ fn positive_diagonal(panel: &mut [f64], m: usize, d: usize, y: &mut [f64]) {
 /// the rows below it together, in the compact form `Q = I − V T Vᵀ` (LAPACK's `larft`):
 /// `X ← X − V Tᵀ (Vᵀ X)`, two matrix products by faer's kernels. `V`'s part on `Lᵀ` is the
 /// identity (reflection `t` involves only row `t` of `Lᵀ`), so `Vᵀ X = X_L + V_Bᵀ X_B`.
-/// `scratch` is reused between calls (its contents do not matter).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fold_rows_blocked(
     panel: &mut [f64],
@@ -361,12 +390,22 @@ pub(crate) fn fold_rows_blocked(
     na: usize,
     y: &mut [f64],
     z: &mut [f64],
-    scratch: &mut Vec<f64>,
+    scratch: &mut FoldScratch,
 ) {
     let r = m - d;
-    let mut vb = vec![0.0; na * d];
-    let mut taus = vec![0.0; d];
-    let mut v = vec![0.0; na];
+    let FoldScratch {
+        w,
+        vb,
+        taus,
+        v,
+        tm,
+        vtv,
+        pm,
+        ..
+    } = scratch;
+    let vb = zeroed(vb, na * d);
+    let taus = zeroed(taus, d);
+    let v = zeroed(v, na);
     for t in 0..d {
         let Some((tau, v0)) = reflector(panel[t * m + t], b, na, m, t) else {
             continue;
@@ -388,11 +427,11 @@ pub(crate) fn fold_rows_blocked(
                 b[a * m + i] -= va * s;
             }
         }
-        apply_to_rhs(tau, &v, t, y, z);
+        apply_to_rhs(tau, v, t, y, z);
     }
     // T (upper triangular, row-major): T[i][i] = τᵢ, T[0..i, i] = −τᵢ T[0..i, 0..i] Vᵀ vᵢ.
-    let mut tm = vec![0.0; d * d];
-    let mut vtv = vec![0.0; d];
+    let tm = zeroed(tm, d * d);
+    let vtv = zeroed(vtv, d);
     for i in 0..d {
         tm[i * d + i] = taus[i];
         if taus[i] == 0.0 {
@@ -408,20 +447,20 @@ pub(crate) fn fold_rows_blocked(
     }
     // Tᵀ W = Tᵀ (X_L + V_Bᵀ X_B) = Tᵀ X_L + P X_B with P = Tᵀ V_Bᵀ (d × na, row-major): no
     // copy of X_L. Into the scratch (d × r, row-major).
-    let mut pm = vec![0.0; d * na];
+    let pm = zeroed(pm, d * na);
     for t in 0..d {
         for a in 0..na {
             pm[t * na + a] = (0..=t).map(|j| tm[j * d + t] * vb[a * d + j]).sum();
         }
     }
-    if scratch.len() < d * r {
-        scratch.resize(d * r, 0.0);
+    if w.len() < d * r {
+        w.resize(d * r, 0.0);
     }
-    let w2 = &mut scratch[..d * r];
+    let w2 = &mut w[..d * r];
     faer::linalg::matmul::matmul(
         MatMut::from_row_major_slice_mut(w2, d, r),
         Accum::Replace,
-        MatRef::from_row_major_slice(&tm, d, d).transpose(),
+        MatRef::from_row_major_slice(tm, d, d).transpose(),
         MatRef::from_row_major_slice_with_stride(&panel[d..], d, r, m),
         1.0,
         Par::Seq,
@@ -429,12 +468,12 @@ pub(crate) fn fold_rows_blocked(
     faer::linalg::matmul::matmul(
         MatMut::from_row_major_slice_mut(w2, d, r),
         Accum::Add,
-        MatRef::from_row_major_slice(&pm, d, na),
+        MatRef::from_row_major_slice(pm, d, na),
         MatRef::from_row_major_slice(b, na, m).subcols(d, r),
         1.0,
         Par::Seq,
     );
-    let vbm = MatRef::from_row_major_slice(&vb, na, d);
+    let vbm = MatRef::from_row_major_slice(vb, na, d);
     // X_L −= W, X_B −= V_B W.
     for t in 0..d {
         for (x, &wv) in panel[t * m + d..(t + 1) * m]
@@ -632,14 +671,19 @@ mod tests {
             let g0 = gram(&panel, &b, &y, &z);
             let mut out = Vec::new();
             // A dirty scratch, as between calls.
-            let mut scratch = vec![f64::NAN; 7];
+            let mut scratch = FoldScratch {
+                w: vec![f64::NAN; 7],
+                v: vec![f64::NAN; 3],
+                s: vec![f64::NAN; 5],
+                ..Default::default()
+            };
             for blocked in [false, true] {
                 let (mut p, mut bb, mut yy, mut zz) =
                     (panel.clone(), b.clone(), y.clone(), z.clone());
                 if blocked {
                     fold_rows_blocked(&mut p, m, d, &mut bb, na, &mut yy, &mut zz, &mut scratch);
                 } else {
-                    fold_rows_plain(&mut p, m, d, &mut bb, na, &mut yy, &mut zz);
+                    fold_rows_plain(&mut p, m, d, &mut bb, na, &mut yy, &mut zz, &mut scratch);
                 }
                 let g1 = gram(&p, &bb, &yy, &zz);
                 let worst = g0

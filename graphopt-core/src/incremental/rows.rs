@@ -192,7 +192,8 @@ impl Incremental {
         let mut b: Vec<f64> = Vec::new();
         let mut active: Vec<usize> = Vec::new();
         let mut runs: Vec<(usize, usize, usize)> = Vec::new();
-        let mut fold_scratch = Vec::new();
+        let mut fold_scratch = std::mem::take(&mut self.fold_scratch);
+        let mut zs: Vec<f64> = Vec::new();
         for &j in &path {
             let j = j as usize;
             let d = self.dim[j];
@@ -203,17 +204,23 @@ impl Incremental {
             let old_len = old.panel.len();
             let m0 = old.m;
             let m = m0 + new_dims;
-            // The panel with the new vertices' rows (zero) at the end.
-            let mut panel = if new_dims == 0 {
-                old.panel
-            } else {
-                let mut p = Vec::with_capacity(m * d);
-                for c in 0..d {
-                    p.extend_from_slice(&old.panel[c * m0..(c + 1) * m0]);
-                    p.resize((c + 1) * m, 0.0);
+            // The panel with the new vertices' rows (zero) at the end, grown in place: the
+            // columns on the paths gain rows at almost every update, and a fresh allocation
+            // per column and update cost more than the folding on short columns. A quarter
+            // of spare room bounds the reallocations (and the memory they leave unused).
+            let mut panel = old.panel;
+            if new_dims > 0 {
+                if panel.capacity() < m * d {
+                    panel.reserve_exact(m * d + m * d / 4 - panel.len());
                 }
-                p
-            };
+                panel.resize(m * d, 0.0);
+                for c in (1..d).rev() {
+                    panel.copy_within(c * m0..(c + 1) * m0, c * m);
+                }
+                for c in 0..d {
+                    panel[c * m + m0..(c + 1) * m].fill(0.0);
+                }
+            }
             let mut col_rows = old.rows;
             col_rows.extend_from_slice(new);
             let mut y = old.y;
@@ -234,8 +241,12 @@ impl Incremental {
                 }
                 // The active rows, laid out as the panel's rows: this vertex, then its rows.
                 let na = active.len();
-                b.clear();
-                b.resize(na * m, 0.0);
+                // Every entry is written below (the diagonal block, then the runs, which
+                // cover the column's rows): no zeroing.
+                if b.len() < na * m {
+                    b.resize(na * m, 0.0);
+                }
+                let b = &mut b[..na * m];
                 for (ai, &r) in active.iter().enumerate() {
                     let src = &wk[r * width..(r + 1) * width];
                     let dst = &mut b[ai * m..(ai + 1) * m];
@@ -244,12 +255,13 @@ impl Incremental {
                         dst[t..t + len].copy_from_slice(&src[o..o + len]);
                     }
                 }
-                let mut zs: Vec<f64> = active.iter().map(|&r| zk[r]).collect();
+                zs.clear();
+                zs.extend(active.iter().map(|&r| zk[r]));
                 front::fold_rows(
                     &mut panel,
                     m,
                     d,
-                    &mut b,
+                    b,
                     na,
                     &mut y,
                     &mut zs,
@@ -371,6 +383,7 @@ impl Incremental {
             woff[v as usize] = NONE;
         }
         self.rowmap = woff;
+        self.fold_scratch = fold_scratch;
         Ok(Some(order))
     }
 
