@@ -155,8 +155,6 @@ struct Column {
     m: usize,
     /// `m × d`, column-major: the diagonal block (lower triangle), then the row blocks.
     panel: Vec<f64>,
-    /// The forward-substituted right-hand side, `d` entries.
-    y: Vec<f64>,
     /// The update matrix: what eliminating this column's subtree adds to the rows' part of
     /// the system, `s × s` column-major (`s = m − d`; only the lower triangle is meaningful,
     /// full storage being what the blocked kernels of [`front`] work on), rows as in `rows`.
@@ -218,6 +216,10 @@ pub struct Incremental {
     dim: Vec<usize>,
     doff: Vec<usize>,
     delta: Vec<f64>,
+    /// The forward-substituted right-hand side of each column of `L` (laid out as `delta`):
+    /// one flat array rather than a vector per column, so back-substitution reads it from
+    /// the cache-resident array beside `Δ` instead of one more heap block per vertex.
+    y: Vec<f64>,
     revealed: Vec<bool>,
     in_sys: Vec<bool>,
     pos: Vec<u64>,
@@ -294,6 +296,7 @@ impl Incremental {
             dim: Vec::new(),
             doff: Vec::new(),
             delta: Vec::new(),
+            y: Vec::new(),
             revealed: Vec::new(),
             in_sys: Vec::new(),
             pos: Vec::new(),
@@ -438,6 +441,7 @@ impl Incremental {
             self.dim.push(d);
             self.doff.push(self.delta.len());
             self.delta.resize(self.delta.len() + d, 0.0);
+            self.y.resize(self.delta.len(), 0.0);
             self.revealed.push(revealed);
             self.in_sys.push(false);
             self.pos.push(0);
@@ -796,7 +800,7 @@ impl Incremental {
             for t in 0..self.dim[a] {
                 g.extend_from_slice(&col.panel[(t + 1) * col.m - s..(t + 1) * col.m]);
             }
-            y.extend_from_slice(&col.y);
+            y.extend_from_slice(&self.y[self.doff[a]..][..self.dim[a]]);
         }
         front::subtract_gram(&g, s, k, &mut update);
         for (t, &yt) in y.iter().enumerate() {
@@ -941,6 +945,8 @@ impl Incremental {
         // structure). A run is eliminated in one frontal matrix and caches one update matrix, at
         // its top; its columns are then stored one by one (for back-substitution).
         let mut new_cols: Vec<Column> = Vec::with_capacity(n);
+        // Their right-hand sides, in the same order (committed with them).
+        let mut new_y: Vec<f64> = Vec::new();
         let mut new_children: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut rowmap = std::mem::take(&mut self.rowmap);
         rowmap.resize(self.dim.len(), NONE);
@@ -1123,11 +1129,11 @@ impl Incremental {
                     new_children[rank[self.local[p as usize] as usize] as usize].push(a as u32);
                 }
                 let top = mi == last;
+                new_y.extend_from_slice(&rhs[o..o + da]);
                 new_cols.push(Column {
                     rows,
                     m: mi_m,
                     panel,
-                    y: rhs[o..o + da].to_vec(),
                     update: if top {
                         update.take().unwrap_or_default()
                     } else {
@@ -1151,8 +1157,12 @@ impl Incremental {
         for &a in affected {
             self.children[a as usize].clear();
         }
+        let mut yo = 0;
         for (r, col) in new_cols.into_iter().enumerate() {
             let a = affected[order[r] as usize] as usize;
+            let da = self.dim[a];
+            self.y[self.doff[a]..][..da].copy_from_slice(&new_y[yo..yo + da]);
+            yo += da;
             self.pos[a] = base + r as u64;
             self.parent[a] = col.rows.first().copied().unwrap_or(NONE);
             self.factor_entries -= self.cols[a].panel.len();
@@ -1252,12 +1262,13 @@ impl Incremental {
                 ],
                 &xr,
             );
-            x[0] = col.y[0] - a;
-            x[1] = col.y[1] - b;
-            x[2] = col.y[2] - c;
+            let y = &self.y[self.doff[v]..][..3];
+            x[0] = y[0] - a;
+            x[1] = y[1] - b;
+            x[2] = y[2] - c;
         } else {
             for (c, xc) in x.iter_mut().enumerate() {
-                *xc = col.y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
+                *xc = self.y[self.doff[v] + c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
             }
         }
         self.gather = xr;

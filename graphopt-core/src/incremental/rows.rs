@@ -223,7 +223,7 @@ impl Incremental {
             }
             let mut col_rows = old.rows;
             col_rows.extend_from_slice(new);
-            let mut y = old.y;
+            let yj = self.doff[j];
             if !active.is_empty() {
                 // The row blocks' places in the work rows, as maximal contiguous runs
                 // `(work offset, panel row, length)`: the work offsets follow the elimination
@@ -263,7 +263,7 @@ impl Incremental {
                     d,
                     b,
                     na,
-                    &mut y,
+                    &mut self.y[yj..yj + d],
                     &mut zs,
                     &mut fold_scratch,
                 );
@@ -294,7 +294,6 @@ impl Incremental {
                 rows: col_rows,
                 m,
                 panel,
-                y,
                 update: Vec::new(),
                 u: Vec::new(),
                 top,
@@ -359,11 +358,11 @@ impl Incremental {
                 }
                 self.factor_entries += panel.len();
                 self.factor_entries -= self.cols[v].panel.len();
+                self.y[self.doff[v]..][..dv].copy_from_slice(&rhs[o..o + dv]);
                 self.cols[v] = Column {
                     rows: new[i + 1..].to_vec(),
                     m: n - o,
                     panel,
-                    y: rhs[o..o + dv].to_vec(),
                     update: Vec::new(),
                     u: Vec::new(),
                     top: i + 1 == new.len(),
