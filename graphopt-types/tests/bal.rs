@@ -447,3 +447,175 @@ fn simulated_world_is_consistent_and_optimizable() {
     );
     assert!(summary.final_chi2 < chi2_truth);
 }
+
+/// The values a BAL text holds, read the plain way (ASCII-whitespace tokens, `str::parse`): the
+/// reference the reader must match whatever the separators and the number formats.
+fn reference_values(text: &str) -> (Vec<(usize, usize, f64, f64)>, Vec<[f64; 9]>, Vec<[f64; 3]>) {
+    let mut toks = text.split_ascii_whitespace();
+    let int = |toks: &mut std::str::SplitAsciiWhitespace| -> usize {
+        toks.next().unwrap().parse().unwrap()
+    };
+    let (nc, np, no) = (int(&mut toks), int(&mut toks), int(&mut toks));
+    let num = |toks: &mut std::str::SplitAsciiWhitespace| -> f64 {
+        toks.next().unwrap().parse().unwrap()
+    };
+    let obs = (0..no)
+        .map(|_| {
+            let (c, p) = (int(&mut toks), int(&mut toks));
+            (c, p, num(&mut toks), num(&mut toks))
+        })
+        .collect();
+    let cameras = (0..nc)
+        .map(|_| std::array::from_fn(|_| num(&mut toks)))
+        .collect();
+    let points = (0..np)
+        .map(|_| std::array::from_fn(|_| num(&mut toks)))
+        .collect();
+    assert!(toks.next().is_none());
+    (obs, cameras, points)
+}
+
+#[test]
+fn reads_any_whitespace_and_number_format_identically() {
+    // Separators of every kind (CRLF, tabs, form feeds, runs of them, none at the end), indices
+    // with a sign or leading zeros or more than 19 digits, and numbers in every form `str::parse`
+    // takes: signs, exponents, no integer or no fraction part, more than 19 significant digits,
+    // subnormals and the extremes.
+    let numbers = [
+        "1",
+        "-2",
+        "+3.5",
+        ".5",
+        "-.25",
+        "5.",
+        "1e3",
+        "1E-3",
+        "-2.5e+2",
+        "0",
+        "-0",
+        "007.50",
+        "123456789012345678901234567890",
+        "0.1000000000000000055511151231257827021181583404541015625",
+        "3.141592653589793238462643383279",
+        "4.9e-324",
+        "2.2250738585072014e-308",
+        "1.7976931348623157e308",
+        "-1e-320",
+        "0.000001",
+        "1234567.125",
+        "9007199254740993",
+        "223.54131742500854",
+        "-76.38247313230437",
+        "1e22",
+        "1e23",
+        "0e0",
+        "+0.0e-0",
+    ];
+    let separators = [
+        " ", "\n", "\r\n", "\t", "  ", " \t ", "\x0c", "\n\n", " \r\n\t",
+    ];
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = move |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    for trial in 0..200 {
+        let (nc, np, no) = (1 + next(3), 1 + next(4), next(6));
+        let mut text = String::new();
+        let sep = |text: &mut String, next: &mut dyn FnMut(usize) -> usize| {
+            text.push_str(separators[next(separators.len())]);
+        };
+        if trial % 3 == 0 {
+            sep(&mut text, &mut next);
+        }
+        let index = |i: usize, next: &mut dyn FnMut(usize) -> usize| match next(4) {
+            0 => format!("+{i}"),
+            1 => format!("000{i}"),
+            2 => format!("{i:025}"),
+            _ => i.to_string(),
+        };
+        for v in [nc, np, no] {
+            text.push_str(&index(v, &mut next));
+            sep(&mut text, &mut next);
+        }
+        for _ in 0..no {
+            text.push_str(&index(next(nc), &mut next));
+            sep(&mut text, &mut next);
+            text.push_str(&index(next(np), &mut next));
+            sep(&mut text, &mut next);
+            for _ in 0..2 {
+                text.push_str(numbers[next(numbers.len())]);
+                sep(&mut text, &mut next);
+            }
+        }
+        for _ in 0..9 * nc + 3 * np {
+            text.push_str(numbers[next(numbers.len())]);
+            sep(&mut text, &mut next);
+        }
+        if trial % 2 == 0 {
+            // No separator at the end.
+            text.truncate(text.trim_end().len());
+        }
+        let p = BalProblem::parse(&text).unwrap_or_else(|e| panic!("{e}\n{text:?}"));
+        let (obs, cameras, points) = reference_values(&text);
+        let got: Vec<_> = p
+            .observations()
+            .unwrap()
+            .iter()
+            .map(|o| (o.camera, o.point, o.uv.x, o.uv.y))
+            .collect();
+        let bits = |v: &[(usize, usize, f64, f64)]| -> Vec<(usize, usize, u64, u64)> {
+            v.iter()
+                .map(|&(c, q, x, y)| (c, q, x.to_bits(), y.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&got), bits(&obs), "{text:?}");
+        for (i, c) in cameras.iter().enumerate() {
+            assert_eq!(
+                p.camera(i).params().map(f64::to_bits),
+                c.map(f64::to_bits),
+                "camera {i} of {text:?}"
+            );
+        }
+        for (j, x) in points.iter().enumerate() {
+            assert_eq!(
+                <[f64; 3]>::from(p.point(j)).map(f64::to_bits),
+                x.map(f64::to_bits),
+                "point {j} of {text:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn positions_errors_across_any_separators() {
+    let cases: Vec<(&[u8], usize, usize, &str, &str)> = vec![
+        // CRLF lines and tabs: the column counts bytes from the start of the line.
+        (b"1 1 1\r\n0\t0 x 2\r\n", 2, 5, "x", "x of observation 0"),
+        (b"1 1 1\r\n\r\n  0 0 1 2\r\n1 2 3 4 5 6 7 8 9\r\n1 2 3 4\r\n", 5, 7, "4", "end of the file"),
+        // A control character that is not whitespace (vertical tab) belongs to its token, as
+        // does a non-ASCII character, wherever it falls in a long token.
+        (b"1 1 1\n0 0 1.000000000\x0b5 2\n", 2, 5, "1.000000000\x0b5", "x of observation 0"),
+        (b"1 1 1\n0 0 1.5 2.00000000000\xc3\xa9\n", 2, 9, "2.00000000000\u{e9}", "y of observation 0"),
+        (b"1 1 1\n0 0 1.5 2.5\n1 2 3 4 5 6 7 8 9\n1\x0c2", 4, 0, "", "truncated"),
+        // An index with more than 19 digits that does not fit.
+        (b"1 1 1\n0 000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000001 1.5 2.5\n", 2, 3, "000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000001", "below 1"),
+        (b"2 1 1\n99999999999999999999 0 1.5 2.5\n", 2, 1, "99999999999999999999", "camera index"),
+    ];
+    for (text, line, column, token, what) in cases {
+        // Room for the counts: trailing spaces (the last line stays the last line).
+        let text = [text, &[b' '; 40][..]].concat();
+        let err = match BalProblem::parse_bytes(&text) {
+            Err(e) => e,
+            Ok(_) => panic!("accepted: {:?}", String::from_utf8_lossy(&text)),
+        };
+        assert_eq!(
+            (err.line, err.column, err.token.as_str()),
+            (line, column, token),
+            "{err}"
+        );
+        assert!(err.expected.contains(what), "{err} (wanted `{what}`)");
+    }
+}

@@ -24,7 +24,7 @@ use std::path::Path;
 use graphopt_core::{Graph, VertexId};
 use nalgebra::{Vector2, Vector3};
 
-use super::{write_atomic_with, Fields, ParseError, ReadError, WriteError};
+use super::{write_atomic_with, ParseError, ReadError, WriteError};
 use crate::sba::{EdgeBalProjection, VertexBalCamera};
 use crate::slam3d::VertexPointXYZ;
 
@@ -55,53 +55,142 @@ pub struct BalProblem {
     pub points: Vec<VertexId<VertexPointXYZ>>,
 }
 
-/// A token stream over the lines of a file, for error positions.
+/// A token stream over the text of a file. Tokens are separated by ASCII whitespace (`\n`
+/// included, so line breaks may fall anywhere, and `\r` of CRLF files); the line and column of a
+/// token are counted only when an error needs them.
 struct Tokens<'a> {
-    lines: std::iter::Enumerate<std::str::Split<'a, char>>,
-    fields: Fields<'a>,
+    text: &'a str,
+    /// The text after the last token handed out.
+    rest: &'a str,
+}
+
+/// Whether `b` separates tokens: ASCII whitespace, as [`u8::is_ascii_whitespace`] (space, `\t`,
+/// `\n`, `\x0C`, `\r`), as one comparison and one bit test.
+#[inline(always)]
+fn is_separator(b: u8) -> bool {
+    const MASK: u64 = (1 << b' ') | (1 << b'\t') | (1 << b'\n') | (1 << 0x0C) | (1 << b'\r');
+    b <= b' ' && (MASK >> b) & 1 == 1
+}
+
+/// The end of the token that starts at `start` of `bytes`: the first separator after it, or
+/// the end of `bytes`.
+///
+/// Eight bytes at a time: a byte at most `b' '` (every separator is one) is found in a word
+/// with the exact "has a byte less than n" test, `(w - 0x21…21) & !w & 0x80…80`, whose lowest
+/// set bit marks the first such byte (bytes above it may be marked falsely, through the borrow;
+/// bytes of 0x80 and above never are). A token is 1 to 25 bytes long: scanning them one by one
+/// was a third of the reading time.
+#[inline(always)]
+fn token_end(bytes: &[u8], start: usize) -> usize {
+    const ONES: u64 = u64::from_le_bytes([0x01; 8]);
+    const HIGHS: u64 = u64::from_le_bytes([0x80; 8]);
+    let mut i = start;
+    while let Some(word) = bytes.get(i..i + 8) {
+        let w = u64::from_le_bytes(word.try_into().expect("8 bytes"));
+        let low = w.wrapping_sub(ONES * 0x21) & !w & HIGHS;
+        if low == 0 {
+            i += 8;
+            continue;
+        }
+        let at = i + (low.trailing_zeros() / 8) as usize;
+        if is_separator(bytes[at]) {
+            return at;
+        }
+        // A control character that is not whitespace belongs to the token: go on past it.
+        i = at + 1;
+    }
+    while i < bytes.len() && !is_separator(bytes[i]) {
+        i += 1;
+    }
+    i
 }
 
 impl<'a> Tokens<'a> {
     fn new(text: &'a str) -> Self {
-        Self {
-            lines: text.split('\n').enumerate(),
-            fields: Fields::new("", 0),
+        Self { text, rest: text }
+    }
+
+    #[inline(always)]
+    fn next_token(&mut self) -> Option<&'a str> {
+        let bytes = self.rest.as_bytes();
+        let mut start = 0;
+        while start < bytes.len() && is_separator(bytes[start]) {
+            start += 1;
+        }
+        if start == bytes.len() {
+            self.rest = "";
+            return None;
+        }
+        let end = token_end(bytes, start);
+        // Both ends are next to ASCII bytes (or the ends of the text): char boundaries.
+        let (head, rest) = self.rest.split_at(end);
+        self.rest = rest;
+        Some(&head[start..])
+    }
+
+    /// An error at token `tok` (a slice of the text), with its 1-based line and column.
+    #[cold]
+    fn error_at(&self, tok: &str, expected: impl Into<String>) -> ParseError {
+        let at = tok.as_ptr() as usize - self.text.as_ptr() as usize;
+        let before = &self.text.as_bytes()[..at];
+        let line_start = before
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |n| n + 1);
+        ParseError {
+            line: 1 + before.iter().filter(|&&b| b == b'\n').count(),
+            column: at - line_start + 1,
+            token: tok.to_string(),
+            expected: expected.into(),
         }
     }
 
-    fn next_token(&mut self) -> Option<&'a str> {
-        loop {
-            if let Some(t) = self.fields.next_token() {
-                return Some(t);
-            }
-            let (i, line) = self.lines.next()?;
-            self.fields = Fields::new(line, i + 1);
+    /// The error at the end of the text: on its last line (the one after its last `\n`).
+    #[cold]
+    fn error_at_end(&self, expected: String) -> ParseError {
+        ParseError {
+            line: 1 + self.text.bytes().filter(|&b| b == b'\n').count(),
+            column: 0,
+            token: String::new(),
+            expected,
         }
     }
 
     // What was expected is described by a closure, formatted only on an error: formatting it
     // for every token was half of the reading time.
+    #[inline(always)]
     fn token(&mut self, what: &dyn Fn() -> String) -> Result<&'a str, ParseError> {
         match self.next_token() {
             Some(t) => Ok(t),
-            None => Err(ParseError {
-                line: self.fields.line().max(1),
-                column: 0,
-                token: String::new(),
-                expected: format!("{} (the file ends here: is it truncated?)", what()),
-            }),
+            None => {
+                Err(self.error_at_end(format!("{} (the file ends here: is it truncated?)", what())))
+            }
         }
     }
 
+    #[inline(always)]
     fn count(&mut self, what: &dyn Fn() -> String) -> Result<(usize, &'a str), ParseError> {
         let expected = || format!("a non-negative integer ({})", what());
         let tok = self.token(&expected)?;
+        // Up to 19 decimal digits always fit in a u64: the common case without `parse`'s
+        // checks (a fifth of its instructions per index). Anything else (a sign, more digits,
+        // another character) goes to `parse`, which decides as it always did.
+        let digits = tok.as_bytes();
+        if digits.len() <= 19 && digits.iter().all(u8::is_ascii_digit) {
+            let n = digits
+                .iter()
+                .fold(0u64, |n, &d| n * 10 + u64::from(d - b'0'));
+            if let Ok(n) = usize::try_from(n) {
+                return Ok((n, tok));
+            }
+        }
         match tok.parse::<usize>() {
             Ok(n) => Ok((n, tok)),
-            Err(_) => Err(self.fields.error_at(tok, expected())),
+            Err(_) => Err(self.error_at(tok, expected())),
         }
     }
 
+    #[inline(always)]
     fn index(
         &mut self,
         what: &dyn Fn() -> String,
@@ -110,7 +199,7 @@ impl<'a> Tokens<'a> {
     ) -> Result<usize, ParseError> {
         let (i, tok) = self.count(what)?;
         if i >= bound {
-            return Err(self.fields.error_at(
+            return Err(self.error_at(
                 tok,
                 format!(
                     "{} below {bound} (the header announces {bound} {kind})",
@@ -121,14 +210,13 @@ impl<'a> Tokens<'a> {
         Ok(i)
     }
 
+    #[inline(always)]
     fn f64(&mut self, what: impl Fn() -> String) -> Result<f64, ParseError> {
         let tok = self.token(&|| format!("a number ({})", what()))?;
         match tok.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
-            Ok(_) => Err(self
-                .fields
-                .error_at(tok, format!("a finite number ({})", what()))),
-            Err(_) => Err(self.fields.error_at(tok, format!("a number ({})", what()))),
+            Ok(_) => Err(self.error_at(tok, format!("a finite number ({})", what()))),
+            Err(_) => Err(self.error_at(tok, format!("a number ({})", what()))),
         }
     }
 }
@@ -142,7 +230,9 @@ fn text_of(bytes: &[u8]) -> Result<&str, ParseError> {
         expected: format!("text (this line {what}: is the file binary?)"),
     };
     let text = std::str::from_utf8(bytes).map_err(|e| binary(e.valid_up_to(), "is not UTF-8"))?;
-    if let Some(at) = bytes.iter().position(|&b| b == 0) {
+    // `contains` on bytes is a word-at-a-time `memchr`; the position only on an error.
+    if bytes.contains(&0) {
+        let at = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
         return Err(binary(at, "holds NUL bytes"));
     }
     Ok(text)
@@ -307,7 +397,7 @@ impl BalProblem {
         let mut toks = Tokens::new(text);
         let (nc, first) = toks.count(&|| "number of cameras".into())?;
         // Positioned now: the header may span lines.
-        let mut header_error = toks.fields.error_at(first, "");
+        let mut header_error = toks.error_at(first, "");
         let (np, _) = toks.count(&|| "number of points".into())?;
         let (no, _) = toks.count(&|| "number of observations".into())?;
         // Every value takes at least one character and one separator: a file of `len` bytes
@@ -328,7 +418,19 @@ impl BalProblem {
             return Err(header_error);
         }
 
-        let mut obs = Vec::with_capacity(no);
+        // The vertices first, at placeholder estimates (the counts fit the file), so that each
+        // observation becomes its edge as it is read: no list of observations in between. The
+        // graph is the same as adding the cameras, the points, then the edges: vertices and
+        // edges in the file's order.
+        let mut problem = BalProblem::new();
+        problem.cameras.reserve(nc);
+        for _ in 0..nc {
+            problem.add_camera(VertexBalCamera::from_params(&[0.0; 9]));
+        }
+        problem.points.reserve(np);
+        for _ in 0..np {
+            problem.add_point(Vector3::zeros());
+        }
         for k in 0..no {
             let c = toks.index(
                 &|| format!("camera index of observation {k}"),
@@ -338,36 +440,30 @@ impl BalProblem {
             let p = toks.index(&|| format!("point index of observation {k}"), np, "points")?;
             let x = toks.f64(|| format!("x of observation {k}"))?;
             let y = toks.f64(|| format!("y of observation {k}"))?;
-            obs.push((c, p, Vector2::new(x, y)));
+            problem.add_observation(c, p, Vector2::new(x, y));
         }
-        let mut problem = BalProblem::new();
-        problem.cameras.reserve(nc);
         for i in 0..nc {
             let mut v = [0.0; 9];
             for (k, slot) in v.iter_mut().enumerate() {
                 *slot = toks.f64(|| format!("{} of camera {i}", CAMERA_PARAMETER_NAMES[k]))?;
             }
-            problem.add_camera(VertexBalCamera::from_params(&v));
+            *problem.graph.vertex_mut(problem.cameras[i]) = VertexBalCamera::from_params(&v);
         }
-        problem.points.reserve(np);
         for j in 0..np {
             let mut v = [0.0; 3];
             for (k, slot) in v.iter_mut().enumerate() {
                 *slot = toks.f64(|| format!("{} of point {j}", ["X", "Y", "Z"][k]))?;
             }
-            problem.add_point(Vector3::from(v));
+            problem.graph.vertex_mut(problem.points[j]).0 = Vector3::from(v);
         }
         if let Some(tok) = toks.next_token() {
-            return Err(toks.fields.error_at(
+            return Err(toks.error_at(
                 tok,
                 format!(
                     "the end of the file (the header announces {nc} cameras, {np} points and \
                      {no} observations, all read)"
                 ),
             ));
-        }
-        for (c, p, uv) in obs {
-            problem.add_observation(c, p, uv);
         }
         Ok(problem)
     }
