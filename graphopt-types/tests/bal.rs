@@ -269,6 +269,16 @@ fn rejects_malformed_files_with_positions() {
     let err = BalProblem::parse_bytes(b"1 1 1\n\xff\xfe\n").err().unwrap();
     assert_eq!(err.line, 2);
     assert!(err.expected.contains("binary"), "{err}");
+    // A NUL byte, in a token or before an error elsewhere, is reported as binary on its line.
+    for (text, line) in [
+        (&b"1 1 1\n0 0 1.5\x002.5\n"[..], 2),
+        (b"x 1 1\n\n\x00\n", 3),
+        (b"1 1 1\n0 0 1.5 2.5\n1 2 3 4 5 6 7 8 9\n1 2 3\n\x00", 5),
+    ] {
+        let err = BalProblem::parse_bytes(text).err().unwrap();
+        assert_eq!((err.line, err.column), (line, 0), "{err}");
+        assert!(err.expected.contains("NUL"), "{err}");
+    }
     // A missing file names the path.
     let err = BalProblem::read(Path::new("/nonexistent/graphopt.bal"))
         .err()
@@ -448,9 +458,11 @@ fn simulated_world_is_consistent_and_optimizable() {
     assert!(summary.final_chi2 < chi2_truth);
 }
 
+type Values = (Vec<(usize, usize, f64, f64)>, Vec<[f64; 9]>, Vec<[f64; 3]>);
+
 /// The values a BAL text holds, read the plain way (ASCII-whitespace tokens, `str::parse`): the
 /// reference the reader must match whatever the separators and the number formats.
-fn reference_values(text: &str) -> (Vec<(usize, usize, f64, f64)>, Vec<[f64; 9]>, Vec<[f64; 3]>) {
+fn reference_values(text: &str) -> Values {
     let mut toks = text.split_ascii_whitespace();
     let int = |toks: &mut std::str::SplitAsciiWhitespace| -> usize {
         toks.next().unwrap().parse().unwrap()

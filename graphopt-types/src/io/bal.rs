@@ -221,21 +221,25 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// The text of `bytes`, or an error on the first line that is not UTF-8 or holds a NUL.
-fn text_of(bytes: &[u8]) -> Result<&str, ParseError> {
-    let binary = |at: usize, what: &str| ParseError {
+/// The error on the line of byte `at`: the file is not text (`what` says why).
+fn binary_error(bytes: &[u8], at: usize, what: &str) -> ParseError {
+    ParseError {
         line: 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count(),
         column: 0,
         token: String::new(),
         expected: format!("text (this line {what}: is the file binary?)"),
-    };
-    let text = std::str::from_utf8(bytes).map_err(|e| binary(e.valid_up_to(), "is not UTF-8"))?;
-    // `contains` on bytes is a word-at-a-time `memchr`; the position only on an error.
-    if bytes.contains(&0) {
-        let at = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-        return Err(binary(at, "holds NUL bytes"));
     }
-    Ok(text)
+}
+
+/// The text of `bytes`, or an error on the first line that is not UTF-8.
+fn text_of(bytes: &[u8]) -> Result<&str, ParseError> {
+    std::str::from_utf8(bytes).map_err(|e| binary_error(bytes, e.valid_up_to(), "is not UTF-8"))
+}
+
+/// The error on the first line that holds a NUL byte, if one does.
+fn nul_error(bytes: &[u8]) -> Option<ParseError> {
+    let at = bytes.iter().position(|&b| b == 0)?;
+    Some(binary_error(bytes, at, "holds NUL bytes"))
 }
 
 const CAMERA_PARAMETER_NAMES: [&str; 9] = ["r1", "r2", "r3", "t1", "t2", "t3", "f", "k1", "k2"];
@@ -394,6 +398,16 @@ impl BalProblem {
     /// Parses BAL bytes (see the module docs for what is rejected).
     pub fn parse_bytes(bytes: &[u8]) -> Result<Self, ParseError> {
         let text = text_of(bytes)?;
+        // A NUL byte is not a separator: it would sit in a token, which would then fail to
+        // parse. So a file that parses holds none, and the scan for one (a pass over the whole
+        // file) is needed only on an error, which it replaces as before: a file holding a NUL
+        // is reported as binary, whatever else is wrong with it.
+        Self::parse_text(text).map_err(|e| nul_error(bytes).unwrap_or(e))
+    }
+
+    /// Parses text that is known to be UTF-8 (NUL bytes not looked for: see [`Self::parse_bytes`]).
+    fn parse_text(text: &str) -> Result<Self, ParseError> {
+        let bytes = text.as_bytes();
         let mut toks = Tokens::new(text);
         let (nc, first) = toks.count(&|| "number of cameras".into())?;
         // Positioned now: the header may span lines.
