@@ -78,8 +78,8 @@ fn is_separator(b: u8) -> bool {
 /// Eight bytes at a time: a byte at most `b' '` (every separator is one) is found in a word
 /// with the exact "has a byte less than n" test, `(w - 0x21…21) & !w & 0x80…80`, whose lowest
 /// set bit marks the first such byte (bytes above it may be marked falsely, through the borrow;
-/// bytes of 0x80 and above never are). A token is 1 to 25 bytes long: scanning them one by one
-/// was a third of the reading time.
+/// bytes of 0x80 and above never are). Splitting the text into lines, then each line into
+/// fields, with a char-boundary check per token, was about 40 % of the reader's instructions.
 #[inline(always)]
 fn token_end(bytes: &[u8], start: usize) -> usize {
     const ONES: u64 = u64::from_le_bytes([0x01; 8]);
