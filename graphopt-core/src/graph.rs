@@ -166,6 +166,11 @@ pub struct Graph {
     pub(crate) vertices: Vec<VertexEntry>,
     pub(crate) families: Vec<Box<dyn EdgeFamily>>,
     family_index: HashMap<TypeId, usize>,
+    /// The family the last edge went to: readers add millions of edges of one type in a
+    /// row, and a hash of the type per edge cost as much as storing the edge.
+    last_family: Option<(TypeId, usize)>,
+    /// The vertex indices of the edge being added (reused: no allocation per edge).
+    idx_scratch: Vec<(u32, u32)>,
     /// Bumped whenever vertices or edges are added or flags change: the structure of `H`
     /// built for one topology is reused only while this is unchanged.
     pub(crate) topology_version: u64,
@@ -208,7 +213,8 @@ impl Graph {
                 "edge Jacobian width D differs from the sum of its vertices' dimensions"
             )
         };
-        let mut idx = Vec::with_capacity(<Ed::Vertices as VertexSet>::N);
+        let mut idx = std::mem::take(&mut self.idx_scratch);
+        idx.clear();
         <Ed::Vertices as VertexSet>::indices(&edge.vertices(), &mut idx);
         for (k, &(g, l)) in idx.iter().enumerate() {
             let ok = self.vertices.get(g as usize).is_some_and(|v| {
@@ -216,14 +222,20 @@ impl Graph {
                     && self.stores.stores[v.store as usize].dim()
                         == <Ed::Vertices as VertexSet>::dim(k)
             });
-            if !ok {
-                return Err(GraphError::UnknownVertex { index: g as usize });
-            }
-            if idx[..k].iter().any(|&(h, _)| h == g) {
-                return Err(GraphError::SelfLoop { index: g as usize });
+            let error = if !ok {
+                Some(GraphError::UnknownVertex { index: g as usize })
+            } else if idx[..k].iter().any(|&(h, _)| h == g) {
+                Some(GraphError::SelfLoop { index: g as usize })
+            } else {
+                None
+            };
+            if let Some(e) = error {
+                self.idx_scratch = idx;
+                return Err(e);
             }
         }
         self.family_mut::<Ed, E, D>().push(edge, &idx);
+        self.idx_scratch = idx;
         self.topology_version += 1;
         Ok(())
     }
@@ -232,12 +244,20 @@ impl Graph {
     fn family_mut<Ed: Edge<E, D>, const E: usize, const D: usize>(
         &mut self,
     ) -> &mut Family<Ed, E, D> {
-        let next = self.families.len();
-        let f = *self.family_index.entry(TypeId::of::<Ed>()).or_insert(next);
-        if f == next {
-            self.families.push(Box::new(Family::<Ed, E, D>::new()));
-            self.topology_version += 1;
-        }
+        let t = TypeId::of::<Ed>();
+        let f = match self.last_family {
+            Some((lt, f)) if lt == t => f,
+            _ => {
+                let next = self.families.len();
+                let f = *self.family_index.entry(t).or_insert(next);
+                if f == next {
+                    self.families.push(Box::new(Family::<Ed, E, D>::new()));
+                    self.topology_version += 1;
+                }
+                self.last_family = Some((t, f));
+                f
+            }
+        };
         self.families[f]
             .as_any_mut()
             .downcast_mut::<Family<Ed, E, D>>()
