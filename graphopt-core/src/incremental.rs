@@ -254,6 +254,9 @@ pub struct Incremental {
     gather: Vec<f64>,
     /// Scratch of the row updates' Householder folding.
     fold_scratch: front::FoldScratch,
+    /// AVX2 + FMA for back-substitution's products where the processor has them.
+    #[cfg(target_arch = "x86_64")]
+    simd: Option<pulp::x86::V3>,
     /// `Σ m²` over the frontal matrices of the last refactorization.
     last_front_entries: usize,
     /// Stale update matrices recomputed in the current update.
@@ -321,6 +324,8 @@ impl Incremental {
             rowmap: Vec::new(),
             gather: Vec::new(),
             fold_scratch: front::FoldScratch::default(),
+            #[cfg(target_arch = "x86_64")]
+            simd: pulp::x86::V3::try_new(),
             last_front_entries: 0,
             refreshed: 0,
             splits: 0,
@@ -1233,16 +1238,17 @@ impl Incremental {
         let col = &self.cols[v];
         let m = col.m;
         // The row blocks' Δ, gathered in panel order (the row blocks are consecutive from row
-        // `d`), so each column's sum is one contiguous dot product.
+        // `d`), so each column's sum is one contiguous dot product; into a buffer of the final
+        // length (the row blocks fill rows `d..m`), cheaper per block than appending.
         let mut xr = std::mem::take(&mut self.gather);
-        xr.clear();
+        xr.resize(m - d, 0.0);
+        let mut t = 0;
         for &r in &col.rows {
-            push_block(
-                &mut xr,
-                &self.delta[self.doff[r as usize]..][..self.dim[r as usize]],
-            );
+            let (o, dr) = (self.doff[r as usize], self.dim[r as usize]);
+            copy_block(&mut xr[t..t + dr], &self.delta[o..o + dr]);
+            t += dr;
         }
-        debug_assert_eq!(xr.len(), m - d);
+        debug_assert_eq!(t, m - d);
         let mut x = [0.0f64; 16];
         let mut heap;
         let x: &mut [f64] = if d <= 16 {
@@ -1251,25 +1257,33 @@ impl Incremental {
             heap = vec![0.0; d];
             &mut heap
         };
-        if d == 3 {
-            // The three columns' sums in one pass over the gathered `Δ` (each loaded once
-            // instead of three times; each sum in `dot`'s order, so the same bits).
-            let [a, b, c] = dot3(
-                [
-                    &col.panel[d..m],
-                    &col.panel[m + d..2 * m],
-                    &col.panel[2 * m + d..3 * m],
-                ],
-                &xr,
-            );
-            let y = &self.y[self.doff[v]..][..3];
-            x[0] = y[0] - a;
-            x[1] = y[1] - b;
-            x[2] = y[2] - c;
-        } else {
-            for (c, xc) in x.iter_mut().enumerate() {
-                *xc = self.y[self.doff[v] + c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
+        // Three columns at a time in one pass over the gathered `Δ` (each entry loaded once
+        // per three columns instead of once per column), the rest one by one.
+        let y = &self.y[self.doff[v]..][..d];
+        let mut c0 = 0;
+        while c0 + 3 <= d {
+            let cols3 = [
+                &col.panel[c0 * m + d..(c0 + 1) * m],
+                &col.panel[(c0 + 1) * m + d..(c0 + 2) * m],
+                &col.panel[(c0 + 2) * m + d..(c0 + 3) * m],
+            ];
+            #[cfg(target_arch = "x86_64")]
+            let sums = match self.simd {
+                Some(simd) => simd.vectorize(
+                    #[inline(always)]
+                    || dot3_fma(simd, cols3, &xr),
+                ),
+                None => dot3(cols3, &xr),
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let sums = dot3(cols3, &xr);
+            for k in 0..3 {
+                x[c0 + k] = y[c0 + k] - sums[k];
             }
+            c0 += 3;
+        }
+        for c in c0..d {
+            x[c] = y[c] - dot(&col.panel[c * m + d..(c + 1) * m], &xr);
         }
         self.gather = xr;
         for c in (0..d).rev() {
@@ -1390,20 +1404,47 @@ fn dot3(a: [&[f64]; 3], b: &[f64]) -> [f64; 3] {
     out
 }
 
-/// Appends a vertex-sized block. For the dimensions of the shipped vertices the copy has a
-/// size known at compile time and is inlined: a `memcpy` call per block of 2 to 6 values
-/// costs more than the copy, and back-substitution and the row updates copy one per row block.
-#[inline]
-fn push_block(dst: &mut Vec<f64>, src: &[f64]) {
-    match src.len() {
-        2 => dst.extend_from_slice(&<[f64; 2]>::try_from(src).expect("2")),
-        3 => dst.extend_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
-        6 => dst.extend_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
-        _ => dst.extend_from_slice(src),
+/// [`dot3`] with AVX2 fused multiply-adds, four rows at a time: back-substitution is most of
+/// an update's instructions where a loop closure moves much of the graph (thousands of
+/// columns of a hundred rows and more at the top of the tree). A fused product rounds once,
+/// so the sums differ from [`dot3`]'s in the last bits; which one runs is decided once per
+/// optimizer by the processor (pulp's run-time detection), as the Schur complement's kernels.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn dot3_fma(simd: pulp::x86::V3, a: [&[f64]; 3], b: &[f64]) -> [f64; 3] {
+    use pulp::f64x4;
+    let n = b.len();
+    debug_assert!(a.iter().all(|x| x.len() == n));
+    let quad = |x: &[f64]| f64x4(x[0], x[1], x[2], x[3]);
+    let zero = simd.splat_f64x4(0.0);
+    let mut acc = [zero; 3];
+    let chunks = a[0]
+        .chunks_exact(4)
+        .zip(a[1].chunks_exact(4))
+        .zip(a[2].chunks_exact(4))
+        .zip(b.chunks_exact(4));
+    for (((x0, x1), x2), y) in chunks {
+        let y = quad(y);
+        acc[0] = simd.mul_add_f64x4(quad(x0), y, acc[0]);
+        acc[1] = simd.mul_add_f64x4(quad(x1), y, acc[1]);
+        acc[2] = simd.mul_add_f64x4(quad(x2), y, acc[2]);
     }
+    let full = n - n % 4;
+    let mut out = [0.0; 3];
+    for ((o, s), aj) in out.iter_mut().zip(acc).zip(&a) {
+        let mut tail = 0.0f64;
+        for (x, y) in aj[full..].iter().zip(&b[full..]) {
+            tail = x.mul_add(*y, tail);
+        }
+        *o = (s.0 + s.1) + (s.2 + s.3) + tail;
+    }
+    out
 }
 
-/// Copies a vertex-sized block (`dst` and `src` of one length; see [`push_block`]).
+/// Copies a vertex-sized block (`dst` and `src` of one length). For the dimensions of the
+/// shipped vertices the copy has a size known at compile time and is inlined: a `memcpy` call
+/// per block of 2 to 6 values costs more than the copy, and back-substitution and the row
+/// updates copy one per row block.
 #[inline]
 fn copy_block(dst: &mut [f64], src: &[f64]) {
     match src.len() {
@@ -1411,5 +1452,39 @@ fn copy_block(dst: &mut [f64], src: &[f64]) {
         3 => dst.copy_from_slice(&<[f64; 3]>::try_from(src).expect("3")),
         6 => dst.copy_from_slice(&<[f64; 6]>::try_from(src).expect("6")),
         _ => dst.copy_from_slice(src),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The three-column products of back-substitution: `dot3` gives `dot`'s bits, the AVX2
+    /// kernel the same sums to rounding, at every length (whole quads and tails).
+    #[test]
+    fn three_column_products_agree_with_dot() {
+        for n in [0usize, 1, 3, 4, 5, 8, 11, 64, 131] {
+            let col = |j: usize| -> Vec<f64> {
+                (0..n)
+                    .map(|i| ((i * 7 + j * 3) % 11) as f64 * 0.37 - 1.9)
+                    .collect()
+            };
+            let (a0, a1, a2) = (col(0), col(1), col(2));
+            let b: Vec<f64> = (0..n).map(|i| 1.0 / (i as f64 + 1.7)).collect();
+            let plain = dot3([&a0, &a1, &a2], &b);
+            let each = [dot(&a0, &b), dot(&a1, &b), dot(&a2, &b)];
+            assert_eq!(plain, each, "n = {n}");
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                let fused = simd.vectorize(|| dot3_fma(simd, [&a0, &a1, &a2], &b));
+                for (f, p) in fused.iter().zip(&plain) {
+                    let scale: f64 = a0.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum();
+                    assert!((f - p).abs() <= 1e-14 * scale.max(1.0), "n = {n}: {f} vs {p}");
+                }
+                if n > 0 {
+                    assert!(fused.iter().any(|&f| f != 0.0));
+                }
+            }
+        }
     }
 }
