@@ -1479,7 +1479,10 @@ mod tests {
                 let fused = simd.vectorize(|| dot3_fma(simd, [&a0, &a1, &a2], &b));
                 for (f, p) in fused.iter().zip(&plain) {
                     let scale: f64 = a0.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum();
-                    assert!((f - p).abs() <= 1e-14 * scale.max(1.0), "n = {n}: {f} vs {p}");
+                    assert!(
+                        (f - p).abs() <= 1e-14 * scale.max(1.0),
+                        "n = {n}: {f} vs {p}"
+                    );
                 }
                 if n > 0 {
                     assert!(fused.iter().any(|&f| f != 0.0));
