@@ -104,3 +104,56 @@ fn a_bal_problem_cannot_be_replayed() {
     );
     assert!(String::from_utf8_lossy(&r.stderr).contains("replay is for graphs"));
 }
+
+/// `--trace` writes one line per update whose counts add up to the stats' totals.
+#[test]
+fn the_trace_has_one_line_per_update_adding_up_to_the_stats() {
+    let dir = temp_dir("trace");
+    let (world, stats, trace) = (dir.join("w.g2o"), dir.join("s.json"), dir.join("t.csv"));
+    let sim = graphopt(&[
+        "simulate",
+        "2d",
+        "--poses",
+        "200",
+        "-o",
+        world.to_str().unwrap(),
+    ]);
+    assert!(sim.status.success());
+    let r = graphopt(&[
+        "replay",
+        world.to_str().unwrap(),
+        "--stats",
+        stats.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).expect(name);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 200);
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[col("update")], (k + 1) as f64);
+        assert!(r[col("in_place")] == 0.0 || r[col("in_place")] == 1.0);
+    }
+    let sum = |name: &str| rows.iter().map(|r| r[col(name)]).sum::<f64>();
+    assert_eq!(sum("affected"), json["affected_columns"].as_f64().unwrap());
+    assert_eq!(sum("relinearized"), json["relinearized"].as_f64().unwrap());
+    assert_eq!(sum("in_place"), json["in_place_updates"].as_f64().unwrap());
+    assert!(sum("in_place") > 0.0 && sum("relinearized") > 0.0, "{json}");
+    // Each update's own time is inside the replay's measurement of it (to the trace's six
+    // digits).
+    let slowest = rows
+        .iter()
+        .map(|r| r[col("seconds")])
+        .fold(0.0f64, f64::max);
+    assert!(slowest > 0.0 && slowest <= json["latency_max"].as_f64().unwrap() * (1.0 + 1e-5));
+}
