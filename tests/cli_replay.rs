@@ -10,15 +10,14 @@ fn temp_dir(test: &str) -> PathBuf {
     support_cli::temp_dir("replay", test)
 }
 
-#[test]
-fn replays_a_simulated_world_and_reports_its_figures() {
-    let dir = temp_dir("world");
-    let (world, stats, out) = (dir.join("w.g2o"), dir.join("s.json"), dir.join("o.g2o"));
+/// `graphopt simulate 2d` with this many poses, into `dir`.
+fn simulated_world(dir: &std::path::Path, poses: usize) -> PathBuf {
+    let world = dir.join("w.g2o");
     let sim = graphopt(&[
         "simulate",
         "2d",
         "--poses",
-        "300",
+        &poses.to_string(),
         "-o",
         world.to_str().unwrap(),
     ]);
@@ -27,15 +26,33 @@ fn replays_a_simulated_world_and_reports_its_figures() {
         "{}",
         String::from_utf8_lossy(&sim.stderr)
     );
-    let r = graphopt(&[
+    world
+}
+
+/// `graphopt replay WORLD --stats STATS` and `extra`, which must succeed.
+fn replay(
+    world: &std::path::Path,
+    stats: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let mut args = vec![
         "replay",
         world.to_str().unwrap(),
         "--stats",
         stats.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let r = graphopt(&args);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    r
+}
+
+#[test]
+fn replays_a_simulated_world_and_reports_its_figures() {
+    let dir = temp_dir("world");
+    let (stats, out) = (dir.join("s.json"), dir.join("o.g2o"));
+    let world = simulated_world(&dir, 300);
+    let r = replay(&world, &stats, &["-o", out.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&r.stdout);
     assert!(
         stdout.contains("300 updates") && stdout.contains("p99"),
@@ -109,26 +126,9 @@ fn a_bal_problem_cannot_be_replayed() {
 #[test]
 fn the_trace_has_one_line_per_update_adding_up_to_the_stats() {
     let dir = temp_dir("trace");
-    let (world, stats, trace) = (dir.join("w.g2o"), dir.join("s.json"), dir.join("t.csv"));
-    let sim = graphopt(&[
-        "simulate",
-        "2d",
-        "--poses",
-        "200",
-        "-o",
-        world.to_str().unwrap(),
-    ]);
-    assert!(sim.status.success());
-    let r = graphopt(&[
-        "replay",
-        world.to_str().unwrap(),
-        "--stats",
-        stats.to_str().unwrap(),
-        "--trace",
-        trace.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (stats, trace) = (dir.join("s.json"), dir.join("t.csv"));
+    let world = simulated_world(&dir, 200);
+    replay(&world, &stats, &["--trace", trace.to_str().unwrap(), "-q"]);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let text = std::fs::read_to_string(&trace).unwrap();
