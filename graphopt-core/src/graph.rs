@@ -222,16 +222,12 @@ impl Graph {
                     && self.stores.stores[v.store as usize].dim()
                         == <Ed::Vertices as VertexSet>::dim(k)
             });
-            let error = if !ok {
-                Some(GraphError::UnknownVertex { index: g as usize })
-            } else if idx[..k].iter().any(|&(h, _)| h == g) {
-                Some(GraphError::SelfLoop { index: g as usize })
-            } else {
-                None
-            };
-            if let Some(e) = error {
-                self.idx_scratch = idx;
-                return Err(e);
+            // (An error drops the buffer: the next edge allocates one again.)
+            if !ok {
+                return Err(GraphError::UnknownVertex { index: g as usize });
+            }
+            if idx[..k].iter().any(|&(h, _)| h == g) {
+                return Err(GraphError::SelfLoop { index: g as usize });
             }
         }
         self.family_mut::<Ed, E, D>().push(edge, &idx);
