@@ -1,6 +1,6 @@
 //! The Schur complement solver equals the full sparse Cholesky on problems with landmarks.
 
-use graphopt::core::solver::{Schur, SchurInner};
+use graphopt::core::solver::{Precision, Schur, SchurInner};
 use graphopt::core::{Graph, LinearSolver, Optimizer, Options, SolverKind, SparseCholesky, System};
 use graphopt::types::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2, SE2};
 use nalgebra::{Matrix2, Matrix3, Vector2};
@@ -74,7 +74,11 @@ fn solve_with(g: &mut Graph, solver: Box<dyn LinearSolver>, lambda: f64) -> Vec<
 fn schur_step_equals_full_cholesky_step() {
     for (seed, lambda) in [(1, 0.0), (2, 1e-3), (3, 10.0)] {
         let mut g = landmark_world(15, 25, seed, true);
-        let full = solve_with(&mut g, Box::new(SparseCholesky::default()), lambda);
+        // The reference in double precision: whichever factorization the fill picks, a
+        // mixed-precision one refines only to a 1e-6 relative residual.
+        let mut reference = SparseCholesky::default();
+        reference.precision = Precision::Double;
+        let full = solve_with(&mut g, Box::new(reference), lambda);
         let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for inner in [SchurInner::Cholesky, SchurInner::Dense, SchurInner::Pcg] {
             let schur = solve_with(&mut g, Box::new(Schur::new(inner)), lambda);

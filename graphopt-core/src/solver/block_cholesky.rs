@@ -10,7 +10,7 @@
 //! dense operations with no search (right-looking, column by column).
 //!
 //! It is used by [`SparseCholesky`](super::SparseCholesky) for patterns already in a
-//! fill-reducing order whose factor is sparse (see [`super::BLOCK_FILL_PER_COLUMN`]).
+//! fill-reducing order whose factor is sparse (see [`super::BLOCK_FACTOR_BLOCKS_PER_COLUMN`]).
 
 use crate::error::SolverError;
 use crate::structure::BlockPattern;

@@ -37,25 +37,30 @@ pub const PIVOT_TOLERANCE: f64 = 1e-14;
 /// Average number of entries per column of `L` above which faer's supernodal factorization is
 /// used rather than its simplicial one ([`SupernodalChoice::ByFill`]), for patterns the block
 /// factorization does not take (not in a fill-reducing block order, such as a reduced camera
-/// system, or above [`BLOCK_FILL_PER_COLUMN`]). Between the two faer codes, measured in
+/// system, or above [`BLOCK_FACTOR_BLOCKS_PER_COLUMN`]). Between the two faer codes, measured in
 /// `../shared/PERF-NOTES.md`: Intel (9 per column) is faster simplicial; M3500 (18),
 /// parking-garage (42), sphere2500 (92) and the BA reduced systems are faster supernodal.
 pub const SUPERNODAL_FILL_PER_COLUMN: f64 = 14.0;
 
-/// Average number of entries per column of `L` up to which a pattern already in a
-/// fill-reducing block order is factored by the block factorization of
-/// `solver/block_cholesky.rs` (dense blocks, precomputed updates), faster than
-/// faer's scalar simplicial and supernodal codes on sparse factors. Measured (`benches/phases.rs`):
-/// Intel (9 per column) 0.25 ms against 0.54 simplicial; M3500 (18) 1.7 against 3.7 ms
-/// supernodal; parking-garage (42) 4.4 against 6.1 ms; sphere2500 (92) 40 against 33 ms, where
-/// supernodal wins.
-pub const BLOCK_FILL_PER_COLUMN: f64 = 60.0;
+/// Average number of *blocks* per block column of `L` (entries per column over the mean block
+/// dimension) up to which a pattern already in a fill-reducing block order is factored by the
+/// block factorization of `solver/block_cholesky.rs` (dense blocks, precomputed updates), faster
+/// than faer's scalar simplicial and supernodal codes on sparse factors. Its cost grows with
+/// the square of the blocks per column (one small dense update per pair), the supernodal
+/// code's with the flops, done in larger dense kernels: the crossover is in blocks, not in
+/// entries. Measured (`benches/phases.rs`, and the whole optimization pinned, alternating):
+/// Intel (3 blocks per column) 0.25 ms against 0.54 simplicial; M3500 (6) 1.7 against 3.7 ms
+/// supernodal; parking-garage (7 blocks of 6) 4.4 against 6.1 ms; the simulated 2D worlds of
+/// 3,000 poses (10 blocks) even, of 10,000 (13) and 20,000 poses (14) 0.67 and 0.58 of the
+/// block time supernodal (mixed precision); sphere2500 (15 blocks of 6) 40 against 33 ms.
+pub const BLOCK_FACTOR_BLOCKS_PER_COLUMN: f64 = 10.0;
 
 /// How to choose between the block, simplicial and supernodal factorizations.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SupernodalChoice {
-    /// By the number of entries per column of `L` (known exactly from the ordering): up to
-    /// [`BLOCK_FILL_PER_COLUMN`] the block factorization (for ordered patterns), above
+    /// By the fill of `L` (known exactly from the ordering): up to
+    /// [`BLOCK_FACTOR_BLOCKS_PER_COLUMN`] blocks per block column the block factorization (for
+    /// ordered patterns); otherwise, by entries per column, above
     /// [`SUPERNODAL_FILL_PER_COLUMN`] supernodal, simplicial in between.
     #[default]
     ByFill,
@@ -674,13 +679,16 @@ impl LinearSolver for SparseCholesky {
                 // nnz(L) is known exactly from the block ordering's cost: no need for a
                 // simplicial analysis first (23 ms on sphere2500) to decide.
                 let fill = cost.nnz / n.max(1) as f64;
-                vec![if fill <= BLOCK_FILL_PER_COLUMN && pattern.ordered {
-                    block()?
-                } else if fill > SUPERNODAL_FILL_PER_COLUMN {
-                    faer(SUPERNODAL)?
-                } else {
-                    faer(SIMPLICIAL)?
-                }]
+                let mean_dim = n as f64 / pattern.num_blocks().max(1) as f64;
+                vec![
+                    if fill <= BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim && pattern.ordered {
+                        block()?
+                    } else if fill > SUPERNODAL_FILL_PER_COLUMN {
+                        faer(SUPERNODAL)?
+                    } else {
+                        faer(SIMPLICIAL)?
+                    },
+                ]
             }
             SupernodalChoice::Measure => {
                 let mut c = vec![faer(SIMPLICIAL)?, faer(SUPERNODAL)?];

@@ -14,7 +14,7 @@ mod pcg;
 mod schur;
 
 pub use cholesky::{
-    Precision, SparseCholesky, SupernodalChoice, BLOCK_FILL_PER_COLUMN, MAX_REFINEMENTS,
+    Precision, SparseCholesky, SupernodalChoice, BLOCK_FACTOR_BLOCKS_PER_COLUMN, MAX_REFINEMENTS,
     PIVOT_TOLERANCE, REFINEMENT_TOLERANCE, SINGLE_PIVOT_TOLERANCE, SUPERNODAL_FILL_PER_COLUMN,
 };
 pub use dense::DenseCholesky;
