@@ -488,9 +488,12 @@ impl Graph {
 
     /// Holds a vertex constant (it is left out of the linear system), or releases it.
     pub fn set_fixed(&mut self, id: impl Into<AnyVertexId>, fixed: bool) {
-        let id = id.into();
-        self.vertices[id.index()].fixed = fixed;
-        self.topology_version += 1;
+        let v = &mut self.vertices[id.into().index()];
+        // Setting the flag it already has changes no structure built on the graph.
+        if v.fixed != fixed {
+            v.fixed = fixed;
+            self.topology_version += 1;
+        }
     }
 
     /// Whether a vertex is held constant.
@@ -500,9 +503,11 @@ impl Graph {
 
     /// Marks a vertex for elimination by the Schur complement (landmarks, BA points).
     pub fn set_marginalized(&mut self, id: impl Into<AnyVertexId>, marginalized: bool) {
-        let id = id.into();
-        self.vertices[id.index()].marginalized = marginalized;
-        self.topology_version += 1;
+        let v = &mut self.vertices[id.into().index()];
+        if v.marginalized != marginalized {
+            v.marginalized = marginalized;
+            self.topology_version += 1;
+        }
     }
 
     /// Whether a vertex is marked for elimination by the Schur complement.

@@ -597,6 +597,16 @@ impl Problem {
     /// BAL problems keep theirs (`Ok(None)`) under [`Guess::Auto`] and [`Guess::None`]; an
     /// explicit guess on one is an error.
     pub fn start(&mut self, guess: Guess) -> Result<Option<StartReport>, ProblemError> {
+        self.start_ordered(guess, None)
+    }
+
+    /// [`start`](Self::start), the global initialization's solves ordered by `rank` (see
+    /// [`graphopt_types::init::initialize_ordered`]).
+    fn start_ordered(
+        &mut self,
+        guess: Guess,
+        rank: Option<&[u32]>,
+    ) -> Result<Option<StartReport>, ProblemError> {
         let Model::Graph(g) = &mut self.model else {
             return match guess {
                 Guess::Auto | Guess::None => Ok(None),
@@ -606,7 +616,7 @@ impl Problem {
                 ))),
             };
         };
-        graphopt_types::init::start(&mut g.graph, guess)
+        graphopt_types::init::start_ordered(&mut g.graph, guess, rank)
             .map(Some)
             .map_err(|source| ProblemError::Guess {
                 name: self.name.clone(),
@@ -683,6 +693,8 @@ impl Problem {
         // leaves the false closures out: GNC then decides from its residuals, with no first
         // unweighted solve (which would pull the estimate back towards the false closures).
         let mut gnc_settings = settings.gnc.clone();
+        let mut prepared_system = None;
+        let mut prepare_seconds = 0.0;
         let start = match (settings.guess, &mut gnc_settings, &mut self.model) {
             (Guess::Auto, Some(gnc), Model::Graph(g)) => {
                 let ids = &g.file_ids;
@@ -704,6 +716,31 @@ impl Problem {
                     gnc.initial_iterations = Some(0);
                 }
                 Some(r)
+            }
+            (guess, None, _) => {
+                // The system first: the start's linear solves then number their unknowns by
+                // the optimizer's block ordering (no AMD of their own, and the lower fill of
+                // the ordering the optimizer chose among several). Its structure does not
+                // depend on the estimate, so building it before the start changes nothing
+                // else. With a Schur complement, the landmarks come last in that order, which
+                // suits the reduced system, not the start: it orders itself then.
+                if options.solver == SolverKind::Schur {
+                    self.mark_eliminated();
+                }
+                let t = std::time::Instant::now();
+                let mut optimizer = Optimizer::new(options.clone());
+                let prepared = optimizer.prepare(self.graph_mut()).map_err(|source| {
+                    ProblemError::Optimize {
+                        name: self.name.clone(),
+                        source,
+                    }
+                })?;
+                prepare_seconds = t.elapsed().as_secs_f64();
+                let pattern = &prepared.0.structure().pattern;
+                let rank = (pattern.num_kept_blocks == pattern.num_blocks())
+                    .then(|| prepared.0.structure().block_of.clone());
+                prepared_system = Some(prepared);
+                self.start_ordered(guess, rank.as_deref())?
             }
             (guess, _, _) => self.start(guess)?,
         };
@@ -751,7 +788,10 @@ impl Problem {
                 (r.summary.clone(), Some(r))
             }
             _ => {
-                let (mut system, gauge) = optimizer.prepare(self.graph_mut()).map_err(fail)?;
+                let (mut system, gauge) = match prepared_system {
+                    Some(p) => p,
+                    None => optimizer.prepare(self.graph_mut()).map_err(fail)?,
+                };
                 let run = optimizer.optimize_system(self.graph_mut(), &mut system);
                 self.system = Some(Mutex::new(system));
                 let mut summary = run.map_err(fail)?;
@@ -759,7 +799,7 @@ impl Problem {
                 (summary, None)
             }
         };
-        summary.seconds = started.elapsed().as_secs_f64();
+        summary.seconds = started.elapsed().as_secs_f64() + prepare_seconds;
         // The time to converge includes computing the start.
         summary.seconds += start.as_ref().map_or(0.0, |s| s.seconds);
         Ok(Outcome {

@@ -34,9 +34,14 @@ pub const RESTART_PATIENCE: usize = 2;
 
 /// Restarts are tried when the factorization's flops exceed this many per stored block of
 /// `H`: then one factorization costs far more than one AMD run (which is about linear in the
-/// block pattern). Sparse 2D pose graphs (Intel: 150, M3500: 700) stay below; 3D graphs with
-/// many loop closures (parking-garage: 2,700, sphere2500: 53,000) go above.
-pub const RESTART_FLOPS_PER_BLOCK: f64 = 2000.0;
+/// block pattern), and the few factorizations of an optimization repay the restarts. Sparse
+/// 2D pose graphs (Intel: 150, M3500: 700), parking-garage (2,700) and the simulated 2D
+/// worlds (3,000 poses: 2,000; 10,000: 5,000; 20,000: 5,900) stay below: there the restarts
+/// cut the flops by 0-13 %, which the supernodal factorization hardly feels, and cost more
+/// than they save (10,000-pose world, pinned, alternating: analysis 0.54x, factorization
+/// 0.99x, the whole run 0.87x without them). sphere2500 (53,000) goes above: a quarter fewer
+/// flops, the whole run 0.97x with them.
+pub const RESTART_FLOPS_PER_BLOCK: f64 = 20_000.0;
 
 /// The work a factorization in some ordering will take.
 #[derive(Clone, Copy, Debug, PartialEq)]

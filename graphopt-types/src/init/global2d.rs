@@ -20,7 +20,7 @@ use std::f64::consts::PI;
 use graphopt_core::Graph;
 use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
 
-use super::linear::{solve, Relation};
+use super::linear::{solve, Preparation, Relation};
 use super::spanning_tree::{tree, Families, LinkKind};
 use super::InitError;
 use crate::se2::SE2;
@@ -43,6 +43,15 @@ use crate::slam2d::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2};
 /// assert!(g.chi2() < 1e-20);
 /// ```
 pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
+    global_2d_ordered(graph, None)
+}
+
+/// [`global_2d`], its linear solves numbering their unknowns by `rank` (see
+/// [`initialize_ordered`](super::initialize_ordered)) when it ranks them all.
+pub(crate) fn global_2d_ordered(
+    graph: &mut Graph,
+    rank: Option<&[u32]>,
+) -> Result<usize, InitError> {
     let families = Families {
         planar: true,
         spatial: false,
@@ -107,7 +116,7 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
     }
     // The position solve reuses the angles' AMD order when it has the same unknowns and pairs
     // (pose graphs without landmarks).
-    let mut prepared = None;
+    let mut prepared = Preparation::new(rank);
     let theta: Vec<f64> = solve(&angle_known, &relations, &mut prepared)?
         .iter()
         .map(|x| x[0])

@@ -26,7 +26,7 @@ use graphopt_core::gnc::{
 use graphopt_core::Graph;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::linear::{solve, Relation};
+use super::linear::{solve, Preparation, Relation};
 use super::spanning_tree::{tree, Families};
 use super::InitError;
 use crate::se3::SE3;
@@ -57,7 +57,16 @@ fn project(m: &Matrix3<f64>) -> Matrix3<f64> {
 /// assert!(g.chi2() < 1e-20);
 /// ```
 pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
-    global_3d_impl(graph, None).map(|r| r.vertices_set)
+    global_3d_ordered(graph, None)
+}
+
+/// [`global_3d`], its linear solves numbering their unknowns by `rank` (see
+/// [`initialize_ordered`](super::initialize_ordered)) when it ranks them all.
+pub(crate) fn global_3d_ordered(
+    graph: &mut Graph,
+    rank: Option<&[u32]>,
+) -> Result<usize, InitError> {
+    global_3d_impl(graph, None, rank).map(|r| r.vertices_set)
 }
 
 /// What [`global_3d_robust`] did.
@@ -102,12 +111,13 @@ pub fn global_3d_robust(
     inlier_probability: f64,
 ) -> Result<RobustStart, InitError> {
     assert_eq!(known_inlier.len(), graph.num_edges(), "one flag per edge");
-    global_3d_impl(graph, Some((known_inlier, inlier_probability)))
+    global_3d_impl(graph, Some((known_inlier, inlier_probability)), None)
 }
 
 fn global_3d_impl(
     graph: &mut Graph,
     robust: Option<(&[bool], f64)>,
+    rank: Option<&[u32]>,
 ) -> Result<RobustStart, InitError> {
     let families = Families {
         planar: false,
@@ -162,7 +172,7 @@ fn global_3d_impl(
         of_edge.push(offset + k);
         base.push(w);
     }
-    let mut prepared = None;
+    let mut prepared = Preparation::new(rank);
     let rotations = |graph: &Graph, relaxed: &[Matrix3<f64>]| -> Vec<Matrix3<f64>> {
         (0..n)
             .map(|v| match (known[v], pose(graph, v)) {

@@ -28,12 +28,33 @@ pub(crate) struct Relation<const N: usize, const K: usize> {
     pub w: SMatrix<f64, N, N>,
 }
 
+/// What the solves of one initialization share: the caller's elimination order, if any, and
+/// the preparation of the last solve ([`Prepared`]).
+pub(crate) struct Preparation<'a> {
+    /// A fill-reducing rank per node (the optimizer's block of each vertex,
+    /// [`Structure::block_of`](graphopt_core::Structure::block_of)), `u32::MAX` for nodes it
+    /// does not order: when every unknown has one, the unknowns are numbered by it instead of
+    /// by an AMD run of their own.
+    rank: Option<&'a [u32]>,
+    prepared: Option<Prepared>,
+}
+
+impl<'a> Preparation<'a> {
+    /// A preparation that orders the unknowns by `rank` when it covers them all.
+    pub(crate) fn new(rank: Option<&'a [u32]>) -> Self {
+        Self {
+            rank,
+            prepared: None,
+        }
+    }
+}
+
 /// The unknowns numbered in a fill-reducing order, their pattern and its symbolic analysis:
 /// computed by the first [`solve`] and reused by the next ones over the same unknowns and
 /// block size (3D: the rotations and the translations of the poses). A solve over the same
 /// unknowns and pairs with another block size (2D: the angles, then the positions) keeps the
 /// order and redoes only the analysis.
-pub(crate) struct Prepared {
+struct Prepared {
     unknown: Vec<bool>,
     dim: usize,
     block: Vec<usize>,
@@ -45,13 +66,16 @@ pub(crate) struct Prepared {
 }
 
 impl Prepared {
-    /// Numbers the unknowns by AMD (one run on their graph: the factorizations here are a
-    /// fraction of an optimizer iteration, so restarts would not pay off) and analyzes the
-    /// pattern, already ordered, so that the block factorization applies when `L` is sparse.
+    /// Numbers the unknowns by `rank` when it ranks them all (the optimizer's ordering of the
+    /// same graph: no second AMD, and its restarts' lower fill for free), else by AMD (one run
+    /// on their graph: the factorizations here are a fraction of an optimizer iteration, so
+    /// restarts would not pay off), and analyzes the pattern, already ordered, so that the
+    /// block factorization applies when `L` is sparse.
     fn new<const N: usize, const K: usize>(
         unknown: Vec<bool>,
         relations: &[Relation<N, K>],
         previous: Option<Prepared>,
+        rank: Option<&[u32]>,
     ) -> Result<Self, InitError> {
         let mut first = vec![usize::MAX; unknown.len()];
         let mut nb = 0;
@@ -76,8 +100,20 @@ impl Prepared {
             }
             adj
         };
-        let order = match previous {
-            Some(p) if p.unknown == unknown && p.pairs == pairs => p.order,
+        let ranked = rank.and_then(|rank| {
+            let mut by_rank: Vec<(u32, usize)> = (0..unknown.len())
+                .filter(|&v| unknown[v])
+                .map(|v| (rank.get(v).copied().unwrap_or(u32::MAX), first[v]))
+                .collect();
+            if by_rank.iter().any(|&(r, _)| r == u32::MAX) {
+                return None;
+            }
+            by_rank.sort_unstable();
+            Some(by_rank.into_iter().map(|(_, b)| b).collect())
+        });
+        let order = match (previous, ranked) {
+            (Some(p), _) if p.unknown == unknown && p.pairs == pairs => p.order,
+            (_, Some(order)) => order,
             _ => amd_order(&BlockPattern::from_block_adjacency(
                 vec![1; nb],
                 adjacency(&|b| b),
@@ -111,13 +147,14 @@ impl Prepared {
 
 /// Solves the weighted linear least-squares problem over `known.len()` nodes: `known[v]` is
 /// the fixed value of node `v`, or `None` for an unknown. Returns every node's value (known
-/// ones unchanged). Fails if the unknowns are not determined (a singular `H`). `prepared`
+/// ones unchanged). Fails if the unknowns are not determined (a singular `H`). `preparation`
 /// keeps the ordering and analysis for the next solve over the same unknowns.
 pub(crate) fn solve<const N: usize, const K: usize>(
     known: &[Option<SMatrix<f64, N, K>>],
     relations: &[Relation<N, K>],
-    prepared: &mut Option<Prepared>,
+    preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
+    let (rank, prepared) = (preparation.rank, &mut preparation.prepared);
     let mut out: Vec<SMatrix<f64, N, K>> = known
         .iter()
         .map(|k| k.unwrap_or_else(SMatrix::zeros))
@@ -130,7 +167,7 @@ pub(crate) fn solve<const N: usize, const K: usize>(
         .as_ref()
         .is_some_and(|p| p.dim == N && p.unknown == unknown)
     {
-        *prepared = Some(Prepared::new(unknown, relations, prepared.take())?);
+        *prepared = Some(Prepared::new(unknown, relations, prepared.take(), rank)?);
     }
     let p = prepared.as_mut().expect("prepared above");
     let (pattern, block) = (&p.pattern, &p.block);

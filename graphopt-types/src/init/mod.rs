@@ -136,6 +136,16 @@ pub struct StartReport {
 /// starts worse than the file (a lower start has, on every dataset measured in the README,
 /// also ended at a chi2 no higher).
 pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> {
+    start_ordered(graph, guess, None)
+}
+
+/// [`start`], the global initialization's linear solves numbering their unknowns by `rank`
+/// when it ranks them all (see [`initialize_ordered`]).
+pub fn start_ordered(
+    graph: &mut Graph,
+    guess: Guess,
+    rank: Option<&[u32]>,
+) -> Result<StartReport, InitError> {
     let t = std::time::Instant::now();
     let poses = !graph.vertex_ids_of::<crate::VertexSE2>().is_empty()
         || !graph.vertex_ids_of::<crate::VertexSE3>().is_empty();
@@ -144,7 +154,7 @@ pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> 
             graph,
             t,
             Start::Global,
-            |g| initialize(g, Guess::Global),
+            |g| initialize_ordered(g, Guess::Global, rank),
             |g| {
                 let chi2 = g.chi2();
                 (chi2, chi2)
@@ -156,7 +166,7 @@ pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> 
     match guess {
         Guess::None | Guess::Auto => Ok(report(Start::File, file_chi2, None, 0, None)),
         Guess::SpanningTree | Guess::Global => {
-            let set = initialize(graph, guess)?;
+            let set = initialize_ordered(graph, guess, rank)?;
             let chi2 = graph.chi2();
             let start = if guess == Guess::Global {
                 Start::Global
@@ -270,9 +280,28 @@ pub enum InitError {
 /// [`Guess::Global`] here, [`Guess::None`] does nothing; [`start`] chooses); returns the number
 /// of vertices whose estimate was set.
 pub fn initialize(graph: &mut Graph, guess: Guess) -> Result<usize, InitError> {
+    initialize_ordered(graph, guess, None)
+}
+
+/// [`initialize`] with an elimination order for the global initialization's linear solves:
+/// `rank[v]` is the position of vertex `v` (by insertion index) in a fill-reducing order,
+/// `u32::MAX` for vertices outside it. The optimizer's own order of the same graph
+/// ([`Structure::block_of`](graphopt_core::Structure::block_of), which the solves' unknowns
+/// share when the free vertices are the poses and landmarks) spares them an AMD run of
+/// their own and factors with its lower fill (the optimizer compares several AMD runs).
+/// When some unknown has no rank (`rank` from another graph, or one whose landmarks are
+/// eliminated by a Schur complement), the solves order themselves, as with `None`.
+pub fn initialize_ordered(
+    graph: &mut Graph,
+    guess: Guess,
+    rank: Option<&[u32]>,
+) -> Result<usize, InitError> {
     match guess {
         Guess::SpanningTree => Ok(spanning_tree(graph)),
-        Guess::Global | Guess::Auto => Ok(global_2d(graph)? + global_3d(graph)?),
+        Guess::Global | Guess::Auto => {
+            Ok(global2d::global_2d_ordered(graph, rank)?
+                + global3d::global_3d_ordered(graph, rank)?)
+        }
         Guess::None => Ok(0),
     }
 }
