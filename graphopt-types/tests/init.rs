@@ -324,3 +324,61 @@ fn intel_with_the_guess_reaches_g2o_figure() {
     // g2o with its spanning-tree guess: 215.84; from the odometry chain LM stalls far above.
     assert!(chi2 <= 215.84, "chi2 {chi2}");
 }
+
+/// Every vertex's estimate as a flat vector (2D: x y θ; 3D: x y z and the rotation matrix;
+/// points: their coordinates).
+fn estimates(graph: &Graph) -> Vec<f64> {
+    let mut out = Vec::new();
+    for v in graph.vertices_of::<VertexSE2>() {
+        out.extend([v.0.t.x, v.0.t.y, v.0.theta]);
+    }
+    for p in graph.vertices_of::<VertexPointXY>() {
+        out.extend(p.0.iter());
+    }
+    for v in graph.vertices_of::<VertexSE3>() {
+        out.extend(v.0.translation().iter());
+        out.extend(v.0.rotation_matrix().iter());
+    }
+    for p in graph.vertices_of::<VertexPointXYZ>() {
+        out.extend(p.0.iter());
+    }
+    out
+}
+
+#[test]
+fn the_optimizers_block_order_gives_the_same_global_initialization() {
+    // Noisy worlds, so that the least-squares solutions are not trivially exact: 2D with
+    // landmarks (poses and points ranked together), 3D.
+    let mut world2d = World2d::simulate(
+        &World2dConfig {
+            poses: 300,
+            ..World2dConfig::default()
+        },
+        11,
+    );
+    add_landmarks_2d(&mut world2d);
+    let sphere = Sphere3dConfig {
+        rings: 8,
+        poses_per_ring: 10,
+        radius: 10.0,
+        ..Sphere3dConfig::default()
+    };
+    let world3d = world3d::sphere(&sphere, 6);
+    for mut graph in [world2d.graph.graph, world3d.graph.graph] {
+        let given = graph.snapshot();
+        init::initialize(&mut graph, Guess::Global).unwrap();
+        let reference = estimates(&graph);
+        let rank = graphopt_core::Structure::build(&graph).unwrap().block_of;
+        // The optimizer's order, and one that leaves a vertex unranked (the solves then order
+        // themselves): both the same solution as the solves' own AMD order, to rounding.
+        let mut partial = rank.clone();
+        *partial.iter_mut().rfind(|r| **r != u32::MAX).unwrap() = u32::MAX;
+        for rank in [rank, partial] {
+            graph.restore(&given);
+            init::initialize_ordered(&mut graph, Guess::Global, Some(&rank)).unwrap();
+            for (a, b) in estimates(&graph).iter().zip(&reference) {
+                assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+            }
+        }
+    }
+}
