@@ -38,6 +38,7 @@ fn strict_optimum(graph: &mut Graph, free_gauge: bool) -> f64 {
             algorithm,
             max_iterations: 200,
             relative_tolerance: 1e-15,
+            predicted_stop: false,
             lm_schedule: LmSchedule::Nielsen,
             gauge: if free_gauge {
                 graphopt_core::Gauge::Free
@@ -125,6 +126,56 @@ fn default_lm_takes_at_most_gauss_newtons_iterations_plus_one_on_simulated_world
         assert!(file.0 <= 7, "world {k}: {file:?} from odometry");
         assert!(auto.0 <= 5, "world {k}: {auto:?} from the global start");
         assert!(auto.0 <= file.0, "world {k}: the global start took longer");
+    }
+}
+
+#[test]
+fn the_predicted_stop_spares_the_iteration_that_only_confirms_convergence() {
+    // From the global start Gauss-Newton converges in two or three steps; the function
+    // tolerance alone takes one more, which gains nothing: the predicted decrease of that
+    // step (a solve with the last factor) stops first, at the same optimum.
+    let mut worlds: Vec<(String, Graph)> = [1, 2, 3]
+        .into_iter()
+        .map(|seed| {
+            let w = World2d::simulate(&World2dConfig::for_poses(400), seed);
+            (format!("2D world, seed {seed}"), w.graph.graph)
+        })
+        .collect();
+    let sphere_world = sphere(
+        &Sphere3dConfig {
+            rings: 12,
+            poses_per_ring: 12,
+            ..Sphere3dConfig::default()
+        },
+        5,
+    );
+    worlds.push(("3D sphere".into(), sphere_world.graph.graph));
+    for (name, g) in &mut worlds {
+        init::start(g, Guess::Auto).unwrap();
+        let best = strict_optimum(g, false);
+        let on = from_here(g, |g| optimize(g, Options::default()));
+        let off = from_here(g, |g| {
+            optimize(
+                g,
+                Options {
+                    predicted_stop: false,
+                    ..Options::default()
+                },
+            )
+        });
+        assert_eq!(on.stop_reason, StopReason::Converged, "{name}: {on:?}");
+        assert!(
+            on.final_chi2 <= best * (1.0 + 1e-6),
+            "{name}: {} against the strict optimum {best}",
+            on.final_chi2
+        );
+        assert_eq!(
+            on.iterations + 1,
+            off.iterations,
+            "{name}: {} iterations with the predicted stop, {} without",
+            on.iterations,
+            off.iterations
+        );
     }
 }
 

@@ -66,7 +66,8 @@ pub struct Options {
     pub max_iterations: usize,
     /// The function tolerance (Ceres' `function_tolerance`, GTSAM's `relativeErrorTol`): stop
     /// ([`StopReason::Converged`]) when an accepted step changes chi2 by less than this
-    /// fraction, `|χ²ₖ₋₁ − χ²ₖ| < tol · χ²ₖ₋₁`. The default is chosen so that the final chi2 is
+    /// fraction, `|χ²ₖ₋₁ − χ²ₖ| < tol · χ²ₖ₋₁`, or, with [`predicted_stop`](Self::predicted_stop),
+    /// when the next Gauss-Newton step is predicted to change it by less. The default is chosen so that the final chi2 is
     /// within `1e-6` relative of the strict optimum on every shared dataset and simulated world
     /// (README: *Stopping rules*).
     #[doc(alias = "function_tolerance")]
@@ -82,7 +83,22 @@ pub struct Options {
     /// What to do when nothing anchors the graph (see [`Gauge`]): by default fix the first
     /// vertex of the largest dimension and report it in the summary.
     pub gauge: Gauge,
+    /// The function tolerance applied one step ahead (on by default): after an accepted
+    /// undamped step that decreased chi2 by less than [`PREDICTED_STOP_BELOW`] of it, the
+    /// next Gauss-Newton step's decrease `bᵀ H⁻¹ b` is computed with the factorization
+    /// already at hand (the previous linearization's: a solve, not a factorization), and the
+    /// optimization stops ([`StopReason::Converged`]) when it is below
+    /// `relative_tolerance · χ²`. The function tolerance alone needs that step taken to see
+    /// that it gained nothing: near the optimum Gauss-Newton's last iteration only confirms
+    /// convergence (the 10,000-pose 2D world: 27,865.1135024 → 27,865.1135003), and it costs
+    /// a factorization. (Boyd & Vandenberghe's stopping rule for Newton's method, `λ²/2 ≤ ε`,
+    /// on the Gauss-Newton model, with the last factor.)
+    pub predicted_stop: bool,
 }
+
+/// The last step's relative decrease under which [`Options::predicted_stop`] spends a solve
+/// on the next step's predicted decrease (far from the optimum it would only cost).
+pub const PREDICTED_STOP_BELOW: f64 = 1e-2;
 
 impl Default for Options {
     fn default() -> Self {
@@ -96,6 +112,7 @@ impl Default for Options {
             gradient_tolerance: Self::DEFAULT_GRADIENT_TOLERANCE,
             step_tolerance: Self::DEFAULT_PARAMETER_TOLERANCE,
             gauge: Gauge::FixOne,
+            predicted_stop: true,
         }
     }
 }
@@ -358,9 +375,21 @@ impl Optimizer {
             if it < self.options.max_iterations {
                 let t = Instant::now();
                 chi2 = system.build(graph);
+                let predicted_converged = self.options.predicted_stop
+                    && out.accepted
+                    && chi2 < prev
+                    && prev - chi2 < PREDICTED_STOP_BELOW * prev
+                    && self.algorithm.last_factor_undamped()
+                    && system
+                        .predicted_decrease()
+                        .is_some_and(|d| d < self.options.relative_tolerance * chi2);
                 // Building is part of the next iteration's time.
                 if let Some(last) = per_iteration.last_mut() {
                     last.seconds += t.elapsed().as_secs_f64();
+                }
+                if predicted_converged {
+                    stop_reason = StopReason::Converged;
+                    break;
                 }
             }
         }

@@ -204,6 +204,18 @@ impl System {
         r
     }
 
+    /// `bᵀ H̃⁻¹ b`, with `b` the current gradient and `H̃` the last factored matrix: when `H̃` is
+    /// the undamped `H` (or close to it, as the previous linearization's near the optimum),
+    /// the decrease of chi2 the Gauss-Newton model predicts for the full step `−H⁻¹ b` (the
+    /// squared Newton decrement; chi2 carries no ½). One solve, no factorization. `None` if
+    /// the solve fails or nothing was factored.
+    pub fn predicted_decrease(&mut self) -> Option<f64> {
+        let mut x = self.b.clone();
+        self.solve_factored(&mut x).ok()?;
+        let d: f64 = x.iter().zip(&self.b).map(|(x, b)| x * b).sum();
+        d.is_finite().then_some(d)
+    }
+
     /// `Hx` with the undamped `H`.
     pub fn hessian_times(&mut self, x: &[f64], y: &mut [f64]) {
         self.restore_diagonal();

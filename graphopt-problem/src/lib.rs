@@ -234,6 +234,8 @@ pub struct Settings {
     pub gradient_tolerance: f64,
     /// Parameter tolerance ([`Options::step_tolerance`]).
     pub step_tolerance: f64,
+    /// The function tolerance one step ahead ([`Options::predicted_stop`]).
+    pub predicted_stop: bool,
     /// What to do when nothing anchors the graph; `None`: the policy
     /// ([`Problem::default_gauge`]).
     pub gauge: Option<Gauge>,
@@ -266,6 +268,7 @@ impl Default for Settings {
             relative_tolerance: o.relative_tolerance,
             gradient_tolerance: o.gradient_tolerance,
             step_tolerance: o.step_tolerance,
+            predicted_stop: o.predicted_stop,
             gauge: None,
             guess: Guess::default(),
             robust: None,
@@ -654,6 +657,7 @@ impl Problem {
             gradient_tolerance: settings.gradient_tolerance,
             step_tolerance: settings.step_tolerance,
             gauge: settings.gauge.unwrap_or_else(|| self.default_gauge()),
+            predicted_stop: settings.predicted_stop,
         }
     }
 

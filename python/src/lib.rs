@@ -599,6 +599,7 @@ impl Problem {
             relative_tolerance: relative_tolerance.unwrap_or(defaults.relative_tolerance),
             gradient_tolerance: gradient_tolerance.unwrap_or(defaults.gradient_tolerance),
             step_tolerance: parameter_tolerance.unwrap_or(defaults.step_tolerance),
+            predicted_stop: defaults.predicted_stop,
             gauge: gauge.map(parse_enum::<Gauge>).transpose()?,
             guess: match guess {
                 None => Guess::None,

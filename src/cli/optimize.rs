@@ -64,6 +64,11 @@ pub struct Args {
     /// tangent coordinates) is below this. Default: the library's.
     #[arg(long, value_name = "X")]
     parameter_tolerance: Option<f64>,
+    /// Take the step that only confirms convergence: by default, after a small undamped
+    /// step, the next Gauss-Newton step's predicted decrease (a solve with the last factor)
+    /// is held to the function tolerance, and stops ("converged") when below it.
+    #[arg(long)]
+    no_predicted_stop: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -212,6 +217,7 @@ fn settings(args: &Args) -> Settings {
         relative_tolerance: args.function_tolerance.unwrap_or(d.relative_tolerance),
         gradient_tolerance: args.gradient_tolerance.unwrap_or(d.gradient_tolerance),
         step_tolerance: args.parameter_tolerance.unwrap_or(d.step_tolerance),
+        predicted_stop: d.predicted_stop && !args.no_predicted_stop,
         guess: args.guess,
         robust: args.robust_kernel.as_ref().map(|k| Robust {
             kernel: k.clone(),

@@ -17,6 +17,10 @@ impl Algorithm for GaussNewton {
     fn name(&self) -> &str {
         "gn"
     }
+    /// Every step factors the undamped `H` (a failed one ends the optimization).
+    fn last_factor_undamped(&self) -> bool {
+        true
+    }
     fn iterate(
         &mut self,
         graph: &mut Graph,

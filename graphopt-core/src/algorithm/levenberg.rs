@@ -189,6 +189,10 @@ pub struct LevenbergMarquardt {
     singular: bool,
     watchdog: Option<(Snapshot, f64)>,
     nonmonotonic: Option<Nonmonotonic>,
+    /// Whether the last iteration accepted an undamped step with no watchdog pending: the
+    /// solver then holds the factor of the undamped `H` (see
+    /// [`Algorithm::last_factor_undamped`]).
+    last_undamped: bool,
     dx: Vec<f64>,
 }
 
@@ -215,6 +219,7 @@ impl LevenbergMarquardt {
             singular: false,
             watchdog: None,
             nonmonotonic: None,
+            last_undamped: false,
             dx: Vec::new(),
         }
     }
@@ -317,6 +322,9 @@ impl Algorithm for LevenbergMarquardt {
     fn name(&self) -> &str {
         "lm"
     }
+    fn last_factor_undamped(&self) -> bool {
+        self.last_undamped
+    }
     fn iterate(
         &mut self,
         graph: &mut Graph,
@@ -324,6 +332,7 @@ impl Algorithm for LevenbergMarquardt {
         chi2: f64,
     ) -> Result<StepOutcome, OptimizeError> {
         self.dx.resize(system.dim(), 0.0);
+        self.last_undamped = false;
         let mut lambda = match self.lambda {
             Some(l) => l,
             None => self.initial_lambda(system),
@@ -353,6 +362,7 @@ impl Algorithm for LevenbergMarquardt {
                         if new_chi2.is_finite() && new_chi2 < watch_chi2 {
                             self.undamped_backoff = 0;
                             self.lambda = Some(lambda);
+                            self.last_undamped = true;
                             return Ok(self.accept(new_chi2, lambda, trials));
                         }
                     }
@@ -373,6 +383,7 @@ impl Algorithm for LevenbergMarquardt {
                             if rho > threshold {
                                 self.undamped_backoff = 0;
                                 self.lambda = Some(lambda);
+                                self.last_undamped = true;
                                 return Ok(self.accept(new_chi2, lambda, trials));
                             }
                             if self.schedule == LmSchedule::GaussNewtonFirst

@@ -52,6 +52,14 @@ pub trait Algorithm: Send {
         let _ = graph;
         chi2
     }
+    /// Whether the solver's factorization, after the last accepted step, is of the undamped
+    /// `H` at the estimate before that step (an undamped step, kept outright). The optimizer
+    /// then estimates the next Gauss-Newton step's decrease with it, a solve instead of a
+    /// factorization ([`Options::predicted_stop`](crate::Options::predicted_stop)). The
+    /// default, `false`, never allows that.
+    fn last_factor_undamped(&self) -> bool {
+        false
+    }
 }
 
 /// The built-in algorithms, by name (what the CLI's `--algorithm` takes).
