@@ -646,14 +646,9 @@ impl LinearSolver for SparseCholesky {
         );
         // The structure of a graph already orders its blocks: then nothing is permuted at
         // each factorization. Other patterns (a reduced camera system) are ordered here.
-        // The block pattern of L in the structure's order serves the cost and the block factor.
-        let mut factor_pattern = None;
         let (owned_order, cost) = if pattern.ordered {
             self.orderings_tried = pattern.orderings_tried;
-            let l = ordering::factor_pattern(pattern, None)?;
-            let cost = ordering::cost_of(pattern, None, &l);
-            factor_pattern = Some(l);
-            (None, cost)
+            (None, ordering::cost_by_counts(pattern, None))
         } else {
             let best = ordering::best(pattern)?;
             self.orderings_tried = best.tried;
@@ -666,11 +661,17 @@ impl LinearSolver for SparseCholesky {
         let faer = |t| {
             Factor::new(sym.as_ref(), order, t, precision).map(|f| Candidate::Faer(Box::new(f)))
         };
-        let mut block = || match factor_pattern.take() {
-            Some(l) => BlockFactor::new(pattern, l).map(|b| Candidate::Block(Box::new(b))),
-            None => Err(SolverError::Factorization(
-                "the block factorization needs a pattern in a fill-reducing order".into(),
-            )),
+        // The block pattern of L (in the structure's order) is formed only for the block
+        // factorization, which needs it; the cost above is counted without it.
+        let block = || {
+            if pattern.ordered {
+                let l = ordering::factor_pattern(pattern, None)?;
+                BlockFactor::new(pattern, l).map(|b| Candidate::Block(Box::new(b)))
+            } else {
+                Err(SolverError::Factorization(
+                    "the block factorization needs a pattern in a fill-reducing order".into(),
+                ))
+            }
         };
         const SIMPLICIAL: SupernodalThreshold = SupernodalThreshold::FORCE_SIMPLICIAL;
         const SUPERNODAL: SupernodalThreshold = SupernodalThreshold::FORCE_SUPERNODAL;

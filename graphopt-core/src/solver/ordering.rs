@@ -43,6 +43,17 @@ pub const RESTART_PATIENCE: usize = 2;
 /// flops, the whole run 0.97x with them.
 pub const RESTART_FLOPS_PER_BLOCK: f64 = 20_000.0;
 
+/// Restarts are tried only on block graphs of at most this many stored blocks (upper pattern,
+/// diagonal included). Beyond the cache, one AMD run costs about half a factorization, and
+/// restarts stop finding cheaper orders. Measured (one core, first AMD against its restarts):
+/// AMD takes 134 ns per stored block on sphere2500 (7,446 blocks; restarts: 397 → 293 Mflop,
+/// a factorization 33 ms against 1 ms per restart), 256 ns on the simulated 2D world of
+/// 20,000 poses (58 k blocks; −9 %), 313 ns at 50,000 poses (147 k; −12 %), then 505 ns at
+/// 100,000 poses (301 k), 947 ns at 200,000 (588 k) and 1.2 µs at 1,000,000 (3.0 M), where
+/// no restart was cheaper than the first order (+3 to +11 %): there two restarts cost 0.58 s
+/// and 7.0 s (analysis 14.6 s, one f32 factorization 6.8 s) for nothing.
+pub const RESTART_MAX_BLOCKS: usize = 200_000;
+
 /// The work a factorization in some ordering will take.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FactorCost {
@@ -131,12 +142,94 @@ fn amd_of(sym: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, SolverE
 /// The exact cost of factoring `pattern` with its blocks in `order` (old block index at each
 /// new position), from the block elimination structure weighted by block dimensions.
 pub fn factor_cost(pattern: &BlockPattern, order: &[usize]) -> Result<FactorCost, SolverError> {
-    let l = factor_pattern(pattern, Some(order))?;
-    Ok(cost_of(pattern, Some(order), &l))
+    Ok(cost_by_counts(pattern, Some(order)))
+}
+
+/// The cost of factoring `pattern` with its blocks in `order` (`None`: as they are), counted
+/// without forming `L`: the rows of each block column of `L` are the block columns whose row
+/// subtree (in the elimination tree) reaches it, so walking every row subtree once, adding the
+/// row block's dimension to each column it passes, gives the scalar rows below every diagonal
+/// block. The same count as [`cost_of`] on [`factor_pattern`]'s result (tested), in the time of
+/// one pass over `L`'s block pattern and no memory for it: on the 1,000,000-pose 2D world
+/// (26 M blocks in `L`) 1.3 s for `factor_pattern` and its cost, against the walk's 0.25 s,
+/// paid once per AMD ordering compared and once per analysis.
+pub(crate) fn cost_by_counts(pattern: &BlockPattern, order: Option<&[usize]>) -> FactorCost {
+    const NONE: usize = usize::MAX;
+    let nb = pattern.num_blocks();
+    let mut new_of = vec![0usize; nb];
+    match order {
+        Some(order) => {
+            for (new, &old) in order.iter().enumerate() {
+                new_of[old] = new;
+            }
+        }
+        None => new_of.iter_mut().enumerate().for_each(|(k, v)| *v = k),
+    }
+    let dim = |new: usize| pattern.block_dim[order.map_or(new, |o| o[new])];
+    // Per new block column, its neighbors of lower new index (the upper pattern, permuted).
+    let mut ptr = vec![0usize; nb + 1];
+    for c in 0..nb {
+        for &r in &pattern.block_row_idx[pattern.block_col_ptr[c]..pattern.block_col_ptr[c + 1]] {
+            if r != c {
+                ptr[new_of[r].max(new_of[c]) + 1] += 1;
+            }
+        }
+    }
+    for j in 0..nb {
+        ptr[j + 1] += ptr[j];
+    }
+    let mut fill = ptr[..nb].to_vec();
+    let mut lower = vec![0usize; ptr[nb]];
+    for c in 0..nb {
+        for &r in &pattern.block_row_idx[pattern.block_col_ptr[c]..pattern.block_col_ptr[c + 1]] {
+            if r != c {
+                let (a, b) = (new_of[r], new_of[c]);
+                let col = a.max(b);
+                lower[fill[col]] = a.min(b);
+                fill[col] += 1;
+            }
+        }
+    }
+    drop(fill);
+    // Row subtrees, as faer's `prefactorize_symbolic_cholesky`, weighted: row block `j` of
+    // column `i` adds `dim(j)` scalar rows below column `i`'s diagonal block.
+    let mut parent = vec![NONE; nb];
+    let mut visited = vec![NONE; nb];
+    let mut below = vec![0usize; nb];
+    for j in 0..nb {
+        visited[j] = j;
+        let dj = dim(j);
+        for &start in &lower[ptr[j]..ptr[j + 1]] {
+            let mut i = start;
+            while visited[i] != j {
+                if parent[i] == NONE {
+                    parent[i] = j;
+                }
+                below[i] += dj;
+                visited[i] = j;
+                i = parent[i];
+            }
+        }
+    }
+    let mut cost = FactorCost {
+        nnz: 0.0,
+        flops: 0.0,
+    };
+    for (j, &below) in below.iter().enumerate() {
+        let d = dim(j);
+        // Scalar column c of the block has d - c + below entries.
+        for c in 0..d {
+            let count = ((d - c) + below) as f64;
+            cost.nnz += count;
+            cost.flops += count * count;
+        }
+    }
+    cost
 }
 
 /// The cost of a factorization whose block pattern of `L` is `l` (from [`factor_pattern`]
 /// with the same `order`).
+#[cfg(test)]
 pub(crate) fn cost_of(
     pattern: &BlockPattern,
     order: Option<&[usize]>,
@@ -178,7 +271,8 @@ pub struct BlockOrdering {
 
 /// AMD on the block graph, restarted from its own result up to [`AMD_RESTARTS`] times (until
 /// [`RESTART_PATIENCE`] restarts in a row find nothing cheaper) when the factorization is
-/// expensive; the ordering with the fewest flops.
+/// expensive and the graph not too large ([`RESTART_FLOPS_PER_BLOCK`],
+/// [`RESTART_MAX_BLOCKS`]); the ordering with the fewest flops.
 pub fn best(pattern: &BlockPattern) -> Result<BlockOrdering, SolverError> {
     let order = amd_order(pattern)?;
     let cost = factor_cost(pattern, &order)?;
@@ -187,8 +281,8 @@ pub fn best(pattern: &BlockPattern) -> Result<BlockOrdering, SolverError> {
         cost,
         tried: 1,
     };
-    let blocks = pattern.block_row_idx.len() as f64;
-    if cost.flops <= RESTART_FLOPS_PER_BLOCK * blocks {
+    let blocks = pattern.block_row_idx.len();
+    if cost.flops <= RESTART_FLOPS_PER_BLOCK * blocks as f64 || blocks > RESTART_MAX_BLOCKS {
         return Ok(best);
     }
     let mut current = best.order.clone();
@@ -327,6 +421,21 @@ mod tests {
             factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Custom(perm), params)
                 .unwrap();
         assert_eq!(s.len_val() as f64, c.nnz);
+    }
+
+    #[test]
+    fn counted_cost_equals_the_cost_of_the_factor_pattern() {
+        // Mixed block dimensions (poses and landmarks), in AMD's order, in a reversed order
+        // and as they are.
+        let k = 9;
+        let dims: Vec<usize> = (0..k * k).map(|b| [3, 2, 6][b % 3]).collect();
+        let p = BlockPattern::from_block_adjacency(dims, grid_adjacency(k, true)).unwrap();
+        let amd = amd_order(&p).unwrap();
+        let reversed: Vec<usize> = (0..k * k).rev().collect();
+        for order in [Some(amd.as_slice()), Some(reversed.as_slice()), None] {
+            let l = factor_pattern(&p, order).unwrap();
+            assert_eq!(cost_by_counts(&p, order), cost_of(&p, order, &l));
+        }
     }
 
     #[test]
