@@ -38,7 +38,7 @@ use graphopt_core::solver::Precision;
 use graphopt_core::{
     AnyVertexId, Graph, IterationStats, OptimizeError, Optimizer, Options, System,
 };
-use graphopt_types::init::InitError;
+use graphopt_types::init::{Analysis, InitError};
 use graphopt_types::io::bal::BalProblem;
 use graphopt_types::io::g2o::{ReadOptions as G2oReadOptions, Tags};
 use graphopt_types::io::{toro, ReadError, WriteError};
@@ -603,12 +603,12 @@ impl Problem {
         self.start_ordered(guess, None)
     }
 
-    /// [`start`](Self::start), the global initialization's solves ordered by `rank` (see
-    /// [`graphopt_types::init::initialize_ordered`]).
+    /// [`start`](Self::start), the global initialization's solves ordered and analyzed as
+    /// `analysis` says (see [`graphopt_types::init::initialize_ordered`]).
     fn start_ordered(
         &mut self,
         guess: Guess,
-        rank: Option<&[u32]>,
+        analysis: Option<&Analysis<'_>>,
     ) -> Result<Option<StartReport>, ProblemError> {
         let Model::Graph(g) = &mut self.model else {
             return match guess {
@@ -619,7 +619,7 @@ impl Problem {
                 ))),
             };
         };
-        graphopt_types::init::start_ordered(&mut g.graph, guess, rank)
+        graphopt_types::init::start_ordered(&mut g.graph, guess, analysis)
             .map(Some)
             .map_err(|source| ProblemError::Guess {
                 name: self.name.clone(),
@@ -740,11 +740,17 @@ impl Problem {
                     }
                 })?;
                 prepare_seconds = t.elapsed().as_secs_f64();
-                let pattern = &prepared.0.structure().pattern;
+                let system = &prepared.0;
+                let pattern = &system.structure().pattern;
                 let rank = (pattern.num_kept_blocks == pattern.num_blocks())
-                    .then(|| prepared.0.structure().block_of.clone());
+                    .then(|| system.structure().block_of.clone());
+                let symbolic = system.solver().block_symbolic();
                 prepared_system = Some(prepared);
-                self.start_ordered(guess, rank.as_deref())?
+                let analysis = rank.as_deref().map(|rank| Analysis {
+                    rank,
+                    block_symbolic: symbolic.as_ref(),
+                });
+                self.start_ordered(guess, analysis.as_ref())?
             }
             (guess, _, _) => self.start(guess)?,
         };

@@ -364,21 +364,46 @@ fn the_optimizers_block_order_gives_the_same_global_initialization() {
         ..Sphere3dConfig::default()
     };
     let world3d = world3d::sphere(&sphere, 6);
+    let mut shared = 0;
     for mut graph in [world2d.graph.graph, world3d.graph.graph] {
         let given = graph.snapshot();
         init::initialize(&mut graph, Guess::Global).unwrap();
         let reference = estimates(&graph);
-        let rank = graphopt_core::Structure::build(&graph).unwrap().block_of;
-        // The optimizer's order, and one that leaves a vertex unranked (the solves then order
-        // themselves): both the same solution as the solves' own AMD order, to rounding.
+        let structure = graphopt_core::Structure::build(&graph).unwrap();
+        let mut optimizers = graphopt_core::SparseCholesky::default();
+        graphopt_core::LinearSolver::analyze(&mut optimizers, &structure.pattern).unwrap();
+        let symbolic = graphopt_core::LinearSolver::block_symbolic(&optimizers);
+        shared += usize::from(symbolic.is_some());
+        let rank = structure.block_of;
+        // The optimizer's order (with its block symbolic factor, when it chose the block
+        // factorization, and without), and one that leaves a vertex unranked (the solves then
+        // order themselves): all the same solution as the solves' own AMD order, to rounding.
         let mut partial = rank.clone();
         *partial.iter_mut().rfind(|r| **r != u32::MAX).unwrap() = u32::MAX;
-        for rank in [rank, partial] {
+        let analyses = [
+            init::Analysis {
+                rank: &rank,
+                block_symbolic: symbolic.as_ref(),
+            },
+            init::Analysis {
+                rank: &rank,
+                block_symbolic: None,
+            },
+            init::Analysis {
+                rank: &partial,
+                block_symbolic: symbolic.as_ref(),
+            },
+        ];
+        for analysis in &analyses {
             graph.restore(&given);
-            init::initialize_ordered(&mut graph, Guess::Global, Some(&rank)).unwrap();
+            init::initialize_ordered(&mut graph, Guess::Global, Some(analysis)).unwrap();
             for (a, b) in estimates(&graph).iter().zip(&reference) {
                 assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
             }
         }
     }
+    assert!(
+        shared > 0,
+        "no world exercised the shared block symbolic factor"
+    );
 }

@@ -12,8 +12,51 @@
 //! It is used by [`SparseCholesky`](super::SparseCholesky) for patterns already in a
 //! fill-reducing order whose factor is sparse (see [`super::BLOCK_FACTOR_BLOCKS_PER_COLUMN`]).
 
+use std::sync::Arc;
+
 use crate::error::SolverError;
 use crate::structure::BlockPattern;
+
+/// The block-level symbolic factor: which blocks `L` has and where each outer-product update
+/// goes. It depends on the block graph of `H` and its order only, not on the blocks'
+/// dimensions, so systems over the same graph with other block sizes share it: the global
+/// start's 1 × 1 and 2 × 2 systems (2D) or 3 × 3 ones (3D) beside the optimizer's 3 × 3 or
+/// 6 × 6 ([`SparseCholesky::analyze_sharing`](super::SparseCholesky::analyze_sharing)).
+#[derive(Debug)]
+pub struct BlockSymbolic {
+    /// The upper block pattern of `H` it was computed for (what a sharing system must have).
+    h_col_ptr: Vec<usize>,
+    h_row_idx: Vec<usize>,
+    /// Blocks of `L` by block column: `rows[col_ptr[j]]` is the diagonal `j`, then the
+    /// off-diagonal block rows in increasing order.
+    col_ptr: Vec<usize>,
+    rows: Vec<usize>,
+    /// Per block column `j`, for every pair `(a, b)` of its off-diagonal blocks with `a ≤ b`
+    /// (in that order), the block of `L` that `L_bj L_ajᵀ` updates; `update_ptr[j]` starts
+    /// column `j`'s list.
+    update_ptr: Vec<usize>,
+    update_target: Vec<u32>,
+}
+
+impl BlockSymbolic {
+    /// Whether `pattern` has the block graph (in the same order) this was computed for.
+    pub fn fits(&self, pattern: &BlockPattern) -> bool {
+        pattern.block_col_ptr == self.h_col_ptr && pattern.block_row_idx == self.h_row_idx
+    }
+
+    /// Scalar entries of `L` (whole diagonal blocks) for these block dimensions.
+    pub(crate) fn nnz(&self, dim: &[usize]) -> usize {
+        (0..self.col_ptr.len() - 1)
+            .map(|j| {
+                let rows: usize = self.rows[self.col_ptr[j]..self.col_ptr[j + 1]]
+                    .iter()
+                    .map(|&i| dim[i])
+                    .sum();
+                rows * dim[j]
+            })
+            .sum()
+    }
+}
 
 /// The symbolic and numeric block factor.
 ///
@@ -23,10 +66,8 @@ pub(crate) struct BlockFactor {
     /// Dimension and first scalar index of each block.
     dim: Vec<usize>,
     start: Vec<usize>,
-    /// Blocks of `L` by block column: `rows[col_ptr[j]]` is the diagonal `j`, then the
-    /// off-diagonal block rows in increasing order.
-    col_ptr: Vec<usize>,
-    rows: Vec<usize>,
+    /// The blocks of `L` and the targets of the updates.
+    sym: Arc<BlockSymbolic>,
     /// First row of each block within its column's panel.
     row_in_panel: Vec<usize>,
     /// Offset of each panel in `values`, and its number of rows.
@@ -34,82 +75,28 @@ pub(crate) struct BlockFactor {
     panel_rows: Vec<usize>,
     /// Position in `values` of each entry of `H`'s upper value array.
     scatter: Vec<usize>,
-    /// Per block column `j`, for every pair `(a, b)` of its off-diagonal blocks with `a ≤ b`
-    /// (in that order), the block of `L` that `L_bj L_ajᵀ` updates; `update_ptr[j]` starts
-    /// column `j`'s list.
-    update_ptr: Vec<usize>,
-    update_target: Vec<u32>,
     values: Vec<f64>,
     /// The common dimension of all blocks, if they share one: then the dense kernels are
     /// compiled for it (fully unrolled).
     uniform: Option<usize>,
 }
 
-impl BlockFactor {
-    /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order, given
-    /// the block pattern of its factor (`ordering::factor_pattern(pattern, None)`).
-    pub(crate) fn new(
+impl BlockSymbolic {
+    /// The update targets of the block factor `(col_ptr, rows)` of `pattern` (in its order).
+    fn new(
         pattern: &BlockPattern,
-        (col_ptr, rows): (Vec<usize>, Vec<usize>),
+        col_ptr: Vec<usize>,
+        rows: Vec<usize>,
     ) -> Result<Self, SolverError> {
         let nb = pattern.num_blocks();
-        let dim = pattern.block_dim.clone();
-        let start = pattern.block_start.clone();
-        let mut row_in_panel = Vec::with_capacity(rows.len());
-        let mut panel_base = Vec::with_capacity(nb + 1);
-        let mut panel_rows = Vec::with_capacity(nb);
-        let mut len = 0;
         for j in 0..nb {
             if rows[col_ptr[j]] != j {
                 return Err(SolverError::Factorization(
                     "block factor: diagonal not first in its column".into(),
                 ));
             }
-            let mut r = 0;
-            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
-                row_in_panel.push(r);
-                r += dim[i];
-            }
-            panel_base.push(len);
-            panel_rows.push(r);
-            len += r * dim[j];
         }
-        panel_base.push(len);
-        let position = |i: usize, j: usize| -> Option<usize> {
-            let col = &rows[col_ptr[j]..col_ptr[j + 1]];
-            col.binary_search(&i).ok().map(|k| col_ptr[j] + k)
-        };
         let missing = || SolverError::Factorization("block factor: block missing from L".into());
-        // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
-        // block (J, I), local row c − start(J), local column r − start(I).
-        // Each block of H is looked up once, not once per scalar entry.
-        let mut scatter = Vec::with_capacity(pattern.nnz());
-        let mut block_of = Vec::new();
-        for jb in 0..nb {
-            let block_rows =
-                &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]];
-            block_of.clear();
-            for &ib in block_rows {
-                block_of.push(position(jb, ib).ok_or_else(missing)?);
-            }
-            for c in start[jb]..start[jb] + dim[jb] {
-                let mut k = 0;
-                for p in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
-                    let r = pattern.row_idx[p];
-                    // Rows come in increasing order, so do their blocks.
-                    while start[block_rows[k]] + dim[block_rows[k]] <= r {
-                        k += 1;
-                    }
-                    let (ib, blk) = (block_rows[k], block_of[k]);
-                    scatter.push(
-                        panel_base[ib]
-                            + (r - start[ib]) * panel_rows[ib]
-                            + row_in_panel[blk]
-                            + (c - start[jb]),
-                    );
-                }
-            }
-        }
         // The targets of column j's updates: for its off-diagonal blocks a ≤ b, the position
         // of row b in column a. They are found target column by target column: column a's
         // rows are scattered into a dense map once, and every column j with a block in row a
@@ -174,16 +161,101 @@ impl BlockFactor {
             }
         }
         Ok(Self {
-            dim,
-            start,
+            h_col_ptr: pattern.block_col_ptr.clone(),
+            h_row_idx: pattern.block_row_idx.clone(),
             col_ptr,
             rows,
+            update_ptr,
+            update_target,
+        })
+    }
+}
+
+impl BlockFactor {
+    /// Symbolic analysis of `pattern` in its own (already fill-reducing) block order, given
+    /// the block pattern of its factor (`ordering::factor_pattern(pattern, None)`).
+    pub(crate) fn new(
+        pattern: &BlockPattern,
+        (col_ptr, rows): (Vec<usize>, Vec<usize>),
+    ) -> Result<Self, SolverError> {
+        let sym = BlockSymbolic::new(pattern, col_ptr, rows)?;
+        Self::with_symbolic(pattern, Arc::new(sym))
+    }
+
+    /// The factor of `pattern` on a block symbolic factor computed for the same block graph
+    /// (possibly with other block dimensions): only the layout of the panels and where each
+    /// entry of `H` goes are computed, in one pass over `H`'s entries.
+    pub(crate) fn with_symbolic(
+        pattern: &BlockPattern,
+        sym: Arc<BlockSymbolic>,
+    ) -> Result<Self, SolverError> {
+        if !sym.fits(pattern) {
+            return Err(SolverError::Factorization(
+                "block factor: the symbolic factor is of another block graph".into(),
+            ));
+        }
+        let nb = pattern.num_blocks();
+        let dim = pattern.block_dim.clone();
+        let start = pattern.block_start.clone();
+        let (col_ptr, rows) = (&sym.col_ptr, &sym.rows);
+        let mut row_in_panel = Vec::with_capacity(rows.len());
+        let mut panel_base = Vec::with_capacity(nb + 1);
+        let mut panel_rows = Vec::with_capacity(nb);
+        let mut len = 0;
+        for j in 0..nb {
+            let mut r = 0;
+            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
+                row_in_panel.push(r);
+                r += dim[i];
+            }
+            panel_base.push(len);
+            panel_rows.push(r);
+            len += r * dim[j];
+        }
+        panel_base.push(len);
+        let position = |i: usize, j: usize| -> Option<usize> {
+            let col = &rows[col_ptr[j]..col_ptr[j + 1]];
+            col.binary_search(&i).ok().map(|k| col_ptr[j] + k)
+        };
+        let missing = || SolverError::Factorization("block factor: block missing from L".into());
+        // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
+        // block (J, I), local row c − start(J), local column r − start(I).
+        // Each block of H is looked up once, not once per scalar entry.
+        let mut scatter = Vec::with_capacity(pattern.nnz());
+        let mut block_of = Vec::new();
+        for jb in 0..nb {
+            let block_rows =
+                &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]];
+            block_of.clear();
+            for &ib in block_rows {
+                block_of.push(position(jb, ib).ok_or_else(missing)?);
+            }
+            for c in start[jb]..start[jb] + dim[jb] {
+                let mut k = 0;
+                for p in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
+                    let r = pattern.row_idx[p];
+                    // Rows come in increasing order, so do their blocks.
+                    while start[block_rows[k]] + dim[block_rows[k]] <= r {
+                        k += 1;
+                    }
+                    let (ib, blk) = (block_rows[k], block_of[k]);
+                    scatter.push(
+                        panel_base[ib]
+                            + (r - start[ib]) * panel_rows[ib]
+                            + row_in_panel[blk]
+                            + (c - start[jb]),
+                    );
+                }
+            }
+        }
+        Ok(Self {
+            dim,
+            start,
+            sym,
             row_in_panel,
             panel_base,
             panel_rows,
             scatter,
-            update_ptr,
-            update_target,
             values: vec![0.0; len],
             uniform: pattern
                 .block_dim
@@ -191,6 +263,11 @@ impl BlockFactor {
                 .copied()
                 .filter(|&d| pattern.block_dim.iter().all(|&e| e == d)),
         })
+    }
+
+    /// The block symbolic factor, to share with systems of the same block graph.
+    pub(crate) fn symbolic(&self) -> &Arc<BlockSymbolic> {
+        &self.sym
     }
 
     /// Scalar entries stored for `L` (whole diagonal blocks).
@@ -227,16 +304,16 @@ impl BlockFactor {
             })?;
             solve_lower_transpose_right(panel, rj, D);
             let panel = &*panel;
-            let (c0, c1) = (self.col_ptr[j], self.col_ptr[j + 1]);
-            let mut u = self.update_ptr[j];
+            let (c0, c1) = (self.sym.col_ptr[j], self.sym.col_ptr[j + 1]);
+            let mut u = self.sym.update_ptr[j];
             for a in c0 + 1..c1 {
-                let ia = self.rows[a];
+                let ia = self.sym.rows[a];
                 let la = load_block::<D>(panel, rj, self.row_in_panel[a]);
                 let base_a = self.panel_base[ia] - self.panel_base[j + 1];
                 let rows_a = self.panel_rows[ia];
                 for b in a..c1 {
                     let lb = load_block::<D>(panel, rj, self.row_in_panel[b]);
-                    let t = self.update_target[u] as usize;
+                    let t = self.sym.update_target[u] as usize;
                     u += 1;
                     let t0 = base_a + self.row_in_panel[t];
                     for c in 0..D {
@@ -269,18 +346,18 @@ impl BlockFactor {
             solve_lower_transpose_right(panel, rj, dj);
             let panel = &*panel;
             // Outer-product updates of later columns: L_{b,a} −= L_bj L_ajᵀ.
-            let (c0, c1) = (self.col_ptr[j], self.col_ptr[j + 1]);
-            let mut u = self.update_ptr[j];
+            let (c0, c1) = (self.sym.col_ptr[j], self.sym.col_ptr[j + 1]);
+            let mut u = self.sym.update_ptr[j];
             for a in c0 + 1..c1 {
-                let ia = self.rows[a];
+                let ia = self.sym.rows[a];
                 let (ra, da) = (self.row_in_panel[a], self.dim[ia]);
                 let (base_a, rows_a) = (
                     self.panel_base[ia] - self.panel_base[j + 1],
                     self.panel_rows[ia],
                 );
                 for b in a..c1 {
-                    let (rb, db) = (self.row_in_panel[b], self.dim[self.rows[b]]);
-                    let t = self.update_target[u] as usize;
+                    let (rb, db) = (self.row_in_panel[b], self.dim[self.sym.rows[b]]);
+                    let t = self.sym.update_target[u] as usize;
                     u += 1;
                     let t0 = base_a + self.row_in_panel[t];
                     for c in 0..da {
@@ -325,8 +402,8 @@ impl BlockFactor {
                 }
             }
             x[s..s + D].copy_from_slice(&v);
-            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
-                let (si, ri) = (self.start[self.rows[p]], self.row_in_panel[p]);
+            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
+                let (si, ri) = (self.start[self.sym.rows[p]], self.row_in_panel[p]);
                 let xi = &mut x[si..si + D];
                 for (c, &vc) in v.iter().enumerate() {
                     let col = &panel[c * rj + ri..][..D];
@@ -341,8 +418,8 @@ impl BlockFactor {
             let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
             let mut v = [0.0; D];
             v.copy_from_slice(&x[s..s + D]);
-            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
-                let (si, ri) = (self.start[self.rows[p]], self.row_in_panel[p]);
+            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
+                let (si, ri) = (self.start[self.sym.rows[p]], self.row_in_panel[p]);
                 let xi = &x[si..si + D];
                 for (c, vc) in v.iter_mut().enumerate() {
                     let col = &panel[c * rj + ri..][..D];
@@ -377,8 +454,8 @@ impl BlockFactor {
                     x[s + r] -= panel[c * rj + r] * v;
                 }
             }
-            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
-                let i = self.rows[p];
+            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
+                let i = self.sym.rows[p];
                 let (si, di, ri) = (self.start[i], self.dim[i], self.row_in_panel[p]);
                 for c in 0..dj {
                     let v = x[s + c];
@@ -392,8 +469,8 @@ impl BlockFactor {
         for j in (0..nb).rev() {
             let (dj, rj, s) = (self.dim[j], self.panel_rows[j], self.start[j]);
             let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
-            for p in self.col_ptr[j] + 1..self.col_ptr[j + 1] {
-                let i = self.rows[p];
+            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
+                let i = self.sym.rows[p];
                 let (si, di, ri) = (self.start[i], self.dim[i], self.row_in_panel[p]);
                 for c in 0..dj {
                     let mut acc = 0.0;
@@ -551,6 +628,55 @@ mod tests {
         // Poses and landmarks of 2D SLAM: 3 and 2.
         let dims: Vec<usize> = (0..60).map(|i| if i % 3 == 0 { 2 } else { 3 }).collect();
         check_against_dense(&dims, 50, 7);
+    }
+
+    /// `H⁻¹ 1` through the `LinearSolver` interface.
+    fn solve_ones(s: &mut crate::SparseCholesky, p: &BlockPattern, v: &[f64]) -> Vec<f64> {
+        use crate::LinearSolver;
+        s.factor(p, v).unwrap();
+        let mut x = vec![1.0; p.dim()];
+        s.solve(&mut x).unwrap();
+        x
+    }
+
+    #[test]
+    fn a_system_of_the_same_block_graph_shares_the_symbolic_factor() {
+        use crate::solver::SupernodalChoice;
+        use crate::LinearSolver;
+        let (p3, v3) = random_system(&[3; 40], 60, 7);
+        let (p1, v1) = random_system(&[1; 40], 60, 7);
+        assert_eq!(p1.block_row_idx, p3.block_row_idx, "the same block graph");
+        let mut s3 = crate::SparseCholesky::new(SupernodalChoice::Block);
+        s3.analyze(&p3).unwrap();
+        let sym = s3
+            .block_symbolic()
+            .expect("the block factorization was chosen");
+        // 1 × 1 blocks on the 3 × 3 system's symbolic factor: the same solution as their own.
+        let mut shared = crate::SparseCholesky::new(SupernodalChoice::Block);
+        shared.analyze_sharing(&p1, &sym).unwrap();
+        assert!(Arc::ptr_eq(&shared.block_symbolic().unwrap(), &sym));
+        let mut own = crate::SparseCholesky::new(SupernodalChoice::Block);
+        own.analyze(&p1).unwrap();
+        let (a, b) = (
+            solve_ones(&mut shared, &p1, &v1),
+            solve_ones(&mut own, &p1, &v1),
+        );
+        for (a, b) in a.iter().zip(&b) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+        }
+        // Another block graph does not fit: it is analyzed afresh, and solved right.
+        let (q, w) = random_system(&[1; 40], 60, 8);
+        assert!(!sym.fits(&q));
+        let mut other = crate::SparseCholesky::new(SupernodalChoice::Block);
+        other.analyze_sharing(&q, &sym).unwrap();
+        assert!(!Arc::ptr_eq(&other.block_symbolic().unwrap(), &sym));
+        let x = solve_ones(&mut other, &q, &w);
+        let h = DenseCholesky::densify(&q, &w);
+        let r = &h * nalgebra::DVector::from_column_slice(&x)
+            - nalgebra::DVector::from_element(q.dim(), 1.0);
+        assert!(r.norm() < 1e-10);
+        // And a factor built on a symbolic factor of another graph is refused.
+        assert!(BlockFactor::with_symbolic(&q, Arc::clone(&sym)).is_err());
     }
 
     #[test]

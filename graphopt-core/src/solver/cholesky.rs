@@ -12,6 +12,7 @@
 //! - value buffers and workspaces are kept across factorizations;
 //! - factorization is sequential (a second thread never helped on two cores).
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
@@ -24,7 +25,7 @@ use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
-use super::block_cholesky::BlockFactor;
+use super::block_cholesky::{BlockFactor, BlockSymbolic};
 use super::ordering;
 use super::LinearSolver;
 use crate::error::SolverError;
@@ -616,6 +617,52 @@ impl SparseCholesky {
     }
 }
 
+impl SparseCholesky {
+    /// [`analyze`](LinearSolver::analyze), reusing `symbolic`, the block symbolic factor of
+    /// another system over the same block graph in the same order
+    /// ([`LinearSolver::block_symbolic`]; other block dimensions allowed), when the block
+    /// factorization is the one chosen for `pattern`: then only the panels' layout and where
+    /// each entry of `H` goes are computed, one pass over `H` (the global start's 1 × 1 and
+    /// 2 × 2 systems on the optimizer's 3 × 3 analysis). Otherwise (another block graph, a
+    /// fill for which another factorization is chosen) it analyzes as `analyze` does.
+    pub fn analyze_sharing(
+        &mut self,
+        pattern: &BlockPattern,
+        symbolic: &Arc<BlockSymbolic>,
+    ) -> Result<(), SolverError> {
+        let shareable = pattern.ordered
+            && matches!(
+                self.choice,
+                SupernodalChoice::ByFill | SupernodalChoice::Block
+            )
+            && symbolic.fits(pattern);
+        if !shareable {
+            return self.analyze(pattern);
+        }
+        let n = pattern.dim();
+        if self.choice == SupernodalChoice::ByFill {
+            let fill = symbolic.nnz(&pattern.block_dim) as f64 / n.max(1) as f64;
+            let mean_dim = n as f64 / pattern.num_blocks().max(1) as f64;
+            if fill > BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim {
+                return self.analyze(pattern);
+            }
+        }
+        let block = BlockFactor::with_symbolic(pattern, Arc::clone(symbolic))?;
+        self.orderings_tried = pattern.orderings_tried;
+        self.candidates = vec![Candidate::Block(Box::new(block))];
+        self.chosen = Some(0);
+        self.pattern = Some(SymbolicSparseColMat::new_checked(
+            n,
+            n,
+            pattern.col_ptr.clone(),
+            None,
+            pattern.row_idx.clone(),
+        ));
+        self.factored = false;
+        Ok(())
+    }
+}
+
 /// A block order expanded to a scalar permutation (forward, inverse).
 fn scalar_permutation(pattern: &BlockPattern, block_order: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let n = pattern.dim();
@@ -633,6 +680,13 @@ fn scalar_permutation(pattern: &BlockPattern, block_order: &[usize]) -> (Vec<usi
 impl LinearSolver for SparseCholesky {
     fn name(&self) -> &str {
         "cholesky"
+    }
+
+    fn block_symbolic(&self) -> Option<Arc<BlockSymbolic>> {
+        self.candidates.iter().find_map(|c| match c {
+            Candidate::Block(b) => Some(Arc::clone(b.symbolic())),
+            Candidate::Faer(_) => None,
+        })
     }
 
     fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {

@@ -7,6 +7,7 @@
 //! Only slices and index arrays cross this seam.
 
 mod block_cholesky;
+pub use block_cholesky::BlockSymbolic;
 mod cholesky;
 mod dense;
 pub mod ordering;
@@ -42,6 +43,11 @@ pub trait LinearSolver: Send {
     }
     /// Overwrites `rhs` with the solution of `H x = rhs` for the last factored values.
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError>;
+    /// The block symbolic factor the solver analyzed, for systems over the same block graph
+    /// to share ([`SparseCholesky::analyze_sharing`]); `None` by default.
+    fn block_symbolic(&self) -> Option<std::sync::Arc<BlockSymbolic>> {
+        None
+    }
 }
 
 /// The built-in solvers, by name (what the CLI's `--solver` takes).

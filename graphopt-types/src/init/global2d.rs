@@ -22,7 +22,7 @@ use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
 
 use super::linear::{solve, Preparation, Relation};
 use super::spanning_tree::{tree, Families, LinkKind};
-use super::InitError;
+use super::{Analysis, InitError};
 use crate::se2::SE2;
 use crate::slam2d::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2};
 
@@ -46,12 +46,16 @@ pub fn global_2d(graph: &mut Graph) -> Result<usize, InitError> {
     global_2d_ordered(graph, None)
 }
 
-/// [`global_2d`], its linear solves numbering their unknowns by `rank` (see
-/// [`initialize_ordered`](super::initialize_ordered)) when it ranks them all.
+/// [`global_2d`], its linear solves ordered and analyzed as `analysis` says (see
+/// [`initialize_ordered`](super::initialize_ordered)).
 pub(crate) fn global_2d_ordered(
     graph: &mut Graph,
-    rank: Option<&[u32]>,
+    analysis: Option<&Analysis<'_>>,
 ) -> Result<usize, InitError> {
+    // No 2D pose, nothing to set (landmarks are placed from poses): spare the tree.
+    if graph.vertices_of::<VertexSE2>().is_empty() {
+        return Ok(0);
+    }
     let families = Families {
         planar: true,
         spatial: false,
@@ -116,7 +120,7 @@ pub(crate) fn global_2d_ordered(
     }
     // The position solve reuses the angles' AMD order when it has the same unknowns and pairs
     // (pose graphs without landmarks).
-    let mut prepared = Preparation::new(rank);
+    let mut prepared = Preparation::new(analysis);
     let theta: Vec<f64> = solve(&angle_known, &relations, &mut prepared)?
         .iter()
         .map(|x| x[0])

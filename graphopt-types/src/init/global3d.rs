@@ -28,7 +28,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::linear::{solve, Preparation, Relation};
 use super::spanning_tree::{tree, Families};
-use super::InitError;
+use super::{Analysis, InitError};
 use crate::se3::SE3;
 use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
 
@@ -60,13 +60,18 @@ pub fn global_3d(graph: &mut Graph) -> Result<usize, InitError> {
     global_3d_ordered(graph, None)
 }
 
-/// [`global_3d`], its linear solves numbering their unknowns by `rank` (see
-/// [`initialize_ordered`](super::initialize_ordered)) when it ranks them all.
+/// [`global_3d`], its linear solves ordered and analyzed as `analysis` says (see
+/// [`initialize_ordered`](super::initialize_ordered)).
 pub(crate) fn global_3d_ordered(
     graph: &mut Graph,
-    rank: Option<&[u32]>,
+    analysis: Option<&Analysis<'_>>,
 ) -> Result<usize, InitError> {
-    global_3d_impl(graph, None, rank).map(|r| r.vertices_set)
+    // No 3D pose, nothing to set (landmarks are placed from poses): spare the tree over the
+    // whole graph (5 % of a 2D start).
+    if graph.vertices_of::<VertexSE3>().is_empty() {
+        return Ok(0);
+    }
+    global_3d_impl(graph, None, analysis).map(|r| r.vertices_set)
 }
 
 /// What [`global_3d_robust`] did.
@@ -117,7 +122,7 @@ pub fn global_3d_robust(
 fn global_3d_impl(
     graph: &mut Graph,
     robust: Option<(&[bool], f64)>,
-    rank: Option<&[u32]>,
+    analysis: Option<&Analysis<'_>>,
 ) -> Result<RobustStart, InitError> {
     let families = Families {
         planar: false,
@@ -172,7 +177,7 @@ fn global_3d_impl(
         of_edge.push(offset + k);
         base.push(w);
     }
-    let mut prepared = Preparation::new(rank);
+    let mut prepared = Preparation::new(analysis);
     let rotations = |graph: &Graph, relaxed: &[Matrix3<f64>]| -> Vec<Matrix3<f64>> {
         (0..n)
             .map(|v| match (known[v], pose(graph, v)) {

@@ -7,11 +7,14 @@
 //! `c' = c − Σ_known J x_known`. `H` has the graph's block pattern ([`BlockPattern`]), and is
 //! solved by [`SparseCholesky`] through the [`LinearSolver`] trait.
 
+use std::sync::Arc;
+
 use graphopt_core::solver::ordering::amd_order;
+use graphopt_core::solver::BlockSymbolic;
 use graphopt_core::{BlockPattern, LinearSolver, SparseCholesky};
 use nalgebra::SMatrix;
 
-use super::InitError;
+use super::{Analysis, InitError};
 
 /// One relation `x_j − A x_i − c ≈ 0` with weight `W`, for `K` right-hand sides at once (the
 /// columns of `c` and of the unknowns share `A` and `W`, hence one factorization).
@@ -36,14 +39,19 @@ pub(crate) struct Preparation<'a> {
     /// does not order: when every unknown has one, the unknowns are numbered by it instead of
     /// by an AMD run of their own.
     rank: Option<&'a [u32]>,
+    /// The optimizer's block symbolic factor: a solve whose pattern has its block graph
+    /// shares it ([`SparseCholesky::analyze_sharing`]).
+    symbolic: Option<&'a Arc<BlockSymbolic>>,
     prepared: Option<Prepared>,
 }
 
 impl<'a> Preparation<'a> {
-    /// A preparation that orders the unknowns by `rank` when it covers them all.
-    pub(crate) fn new(rank: Option<&'a [u32]>) -> Self {
+    /// A preparation that orders the unknowns as `analysis` says, if given (see
+    /// [`Analysis`]).
+    pub(crate) fn new(analysis: Option<&Analysis<'a>>) -> Self {
         Self {
-            rank,
+            rank: analysis.map(|a| a.rank),
+            symbolic: analysis.and_then(|a| a.block_symbolic),
             prepared: None,
         }
     }
@@ -76,6 +84,7 @@ impl Prepared {
         relations: &[Relation<N, K>],
         previous: Option<Prepared>,
         rank: Option<&[u32]>,
+        symbolic: Option<&Arc<BlockSymbolic>>,
     ) -> Result<Self, InitError> {
         let mut first = vec![usize::MAX; unknown.len()];
         let mut nb = 0;
@@ -132,7 +141,10 @@ impl Prepared {
         pattern.ordered = true;
         pattern.orderings_tried = 1;
         let mut solver = SparseCholesky::default();
-        solver.analyze(&pattern)?;
+        match symbolic {
+            Some(s) => solver.analyze_sharing(&pattern, s)?,
+            None => solver.analyze(&pattern)?,
+        }
         Ok(Self {
             unknown,
             dim: N,
@@ -154,7 +166,8 @@ pub(crate) fn solve<const N: usize, const K: usize>(
     relations: &[Relation<N, K>],
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
-    let (rank, prepared) = (preparation.rank, &mut preparation.prepared);
+    let (rank, symbolic) = (preparation.rank, preparation.symbolic);
+    let prepared = &mut preparation.prepared;
     let mut out: Vec<SMatrix<f64, N, K>> = known
         .iter()
         .map(|k| k.unwrap_or_else(SMatrix::zeros))
@@ -167,7 +180,13 @@ pub(crate) fn solve<const N: usize, const K: usize>(
         .as_ref()
         .is_some_and(|p| p.dim == N && p.unknown == unknown)
     {
-        *prepared = Some(Prepared::new(unknown, relations, prepared.take(), rank)?);
+        *prepared = Some(Prepared::new(
+            unknown,
+            relations,
+            prepared.take(),
+            rank,
+            symbolic,
+        )?);
     }
     let p = prepared.as_mut().expect("prepared above");
     let (pattern, block) = (&p.pattern, &p.block);

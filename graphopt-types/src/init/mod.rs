@@ -22,6 +22,9 @@ mod global3d;
 mod linear;
 mod spanning_tree;
 
+use std::sync::Arc;
+
+use graphopt_core::solver::BlockSymbolic;
 use graphopt_core::{Graph, OptimizeError, SolverError};
 use thiserror::Error;
 
@@ -139,12 +142,12 @@ pub fn start(graph: &mut Graph, guess: Guess) -> Result<StartReport, InitError> 
     start_ordered(graph, guess, None)
 }
 
-/// [`start`], the global initialization's linear solves numbering their unknowns by `rank`
-/// when it ranks them all (see [`initialize_ordered`]).
+/// [`start`], the global initialization's linear solves ordered and analyzed as `analysis`
+/// says (see [`initialize_ordered`]).
 pub fn start_ordered(
     graph: &mut Graph,
     guess: Guess,
-    rank: Option<&[u32]>,
+    analysis: Option<&Analysis<'_>>,
 ) -> Result<StartReport, InitError> {
     let t = std::time::Instant::now();
     let poses = !graph.vertex_ids_of::<crate::VertexSE2>().is_empty()
@@ -154,7 +157,7 @@ pub fn start_ordered(
             graph,
             t,
             Start::Global,
-            |g| initialize_ordered(g, Guess::Global, rank),
+            |g| initialize_ordered(g, Guess::Global, analysis),
             |g| {
                 let chi2 = g.chi2();
                 (chi2, chi2)
@@ -166,7 +169,7 @@ pub fn start_ordered(
     match guess {
         Guess::None | Guess::Auto => Ok(report(Start::File, file_chi2, None, 0, None)),
         Guess::SpanningTree | Guess::Global => {
-            let set = initialize_ordered(graph, guess, rank)?;
+            let set = initialize_ordered(graph, guess, analysis)?;
             let chi2 = graph.chi2();
             let start = if guess == Guess::Global {
                 Start::Global
@@ -283,25 +286,36 @@ pub fn initialize(graph: &mut Graph, guess: Guess) -> Result<usize, InitError> {
     initialize_ordered(graph, guess, None)
 }
 
-/// [`initialize`] with an elimination order for the global initialization's linear solves:
-/// `rank[v]` is the position of vertex `v` (by insertion index) in a fill-reducing order,
-/// `u32::MAX` for vertices outside it. The optimizer's own order of the same graph
-/// ([`Structure::block_of`](graphopt_core::Structure::block_of), which the solves' unknowns
-/// share when the free vertices are the poses and landmarks) spares them an AMD run of
-/// their own and factors with its lower fill (the optimizer compares several AMD runs).
-/// When some unknown has no rank (`rank` from another graph, or one whose landmarks are
-/// eliminated by a Schur complement), the solves order themselves, as with `None`.
+/// What the optimizer's analysis of the same graph lends the global initialization's linear
+/// solves ([`initialize_ordered`]): an elimination order and the block symbolic factor.
+#[derive(Clone, Copy, Debug)]
+pub struct Analysis<'a> {
+    /// `rank[v]`: the position of vertex `v` (by insertion index) in a fill-reducing order,
+    /// `u32::MAX` for vertices outside it; the optimizer's is
+    /// [`Structure::block_of`](graphopt_core::Structure::block_of). The solves number their
+    /// unknowns by it when it ranks them all, sparing an AMD run of their own and factoring
+    /// with its lower fill (the optimizer compares several AMD runs); when some unknown has no
+    /// rank (a rank from another graph, or one whose landmarks a Schur complement eliminates)
+    /// they order themselves.
+    pub rank: &'a [u32],
+    /// The block symbolic factor of the optimizer's system
+    /// ([`LinearSolver::block_symbolic`](graphopt_core::LinearSolver::block_symbolic)): a
+    /// solve whose unknowns and pairs are the optimizer's, in its order, only lays out its
+    /// panels on it ([`SparseCholesky::analyze_sharing`](graphopt_core::SparseCholesky::analyze_sharing)).
+    pub block_symbolic: Option<&'a Arc<BlockSymbolic>>,
+}
+
+/// [`initialize`] with the optimizer's analysis of the same graph ([`Analysis`]) for the
+/// global initialization's linear solves; `None` is [`initialize`].
 pub fn initialize_ordered(
     graph: &mut Graph,
     guess: Guess,
-    rank: Option<&[u32]>,
+    analysis: Option<&Analysis<'_>>,
 ) -> Result<usize, InitError> {
     match guess {
         Guess::SpanningTree => Ok(spanning_tree(graph)),
-        Guess::Global | Guess::Auto => {
-            Ok(global2d::global_2d_ordered(graph, rank)?
-                + global3d::global_3d_ordered(graph, rank)?)
-        }
+        Guess::Global | Guess::Auto => Ok(global2d::global_2d_ordered(graph, analysis)?
+            + global3d::global_3d_ordered(graph, analysis)?),
         Guess::None => Ok(0),
     }
 }
