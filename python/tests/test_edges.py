@@ -67,7 +67,12 @@ def test_se2_odometry_landmarks_and_prior(tmp_path):
     s = check(p, ["se2", "xy"])
     assert s.gauge_fixed is None  # the prior anchors it
     p.write(tmp_path / "g.g2o")
-    assert graphopt.read(tmp_path / "g.g2o").chi2() == p.chi2()
+    q = graphopt.read(tmp_path / "g.g2o")
+    for k in ("se2", "xy"):
+        np.testing.assert_array_equal(q.estimates(k)[1], p.estimates(k)[1])
+    # The same chi2 to rounding: the file's edge families may be summed in another order (at
+    # an optimum of 1e-30 the last bit of that sum moves).
+    assert q.chi2() == pytest.approx(p.chi2(), rel=1e-12, abs=1e-300)
 
 
 def test_se3_odometry_prior_landmarks_and_point_point(tmp_path):
