@@ -697,6 +697,17 @@ impl Problem {
         // leaves the false closures out: GNC then decides from its residuals, with no first
         // unweighted solve (which would pull the estimate back towards the false closures).
         let mut gnc_settings = settings.gnc.clone();
+        // Which vertices the Schur complement eliminates is part of the structure, built
+        // before the start below.
+        if options.solver == SolverKind::Schur {
+            self.mark_eliminated();
+        }
+        let forward = observer.clone();
+        let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
+            if let Ok(mut f) = forward.lock() {
+                f(&Event::Iteration(*s));
+            }
+        });
         let mut prepared_system = None;
         let mut prepare_seconds = 0.0;
         let start = match (settings.guess, &mut gnc_settings, &mut self.model) {
@@ -724,15 +735,12 @@ impl Problem {
             (guess, None, _) => {
                 // The system first: the start's linear solves then number their unknowns by
                 // the optimizer's block ordering (no AMD of their own, and the lower fill of
-                // the ordering the optimizer chose among several). Its structure does not
-                // depend on the estimate, so building it before the start changes nothing
-                // else. With a Schur complement, the landmarks come last in that order, which
-                // suits the reduced system, not the start: it orders itself then.
-                if options.solver == SolverKind::Schur {
-                    self.mark_eliminated();
-                }
+                // the ordering the optimizer chose among several) and share its block
+                // symbolic factor. Its structure does not depend on the estimate, so building
+                // it before the start changes nothing else. With a Schur complement, the
+                // landmarks come last in that order, which suits the reduced system, not the
+                // start: it orders itself then.
                 let t = std::time::Instant::now();
-                let mut optimizer = Optimizer::new(options.clone());
                 let prepared = optimizer.prepare(self.graph_mut()).map_err(|source| {
                     ProblemError::Optimize {
                         name: self.name.clone(),
@@ -740,14 +748,13 @@ impl Problem {
                     }
                 })?;
                 prepare_seconds = t.elapsed().as_secs_f64();
-                let system = &prepared.0;
-                let pattern = &system.structure().pattern;
-                let rank = (pattern.num_kept_blocks == pattern.num_blocks())
-                    .then(|| system.structure().block_of.clone());
+                let (system, _) = &*prepared_system.insert(prepared);
+                let structure = system.structure();
                 let symbolic = system.solver().block_symbolic();
-                prepared_system = Some(prepared);
-                let analysis = rank.as_deref().map(|rank| Analysis {
-                    rank,
+                let analysis = (structure.pattern.num_kept_blocks
+                    == structure.pattern.num_blocks())
+                .then(|| Analysis {
+                    rank: &structure.block_of,
                     block_symbolic: symbolic.as_ref(),
                 });
                 self.start_ordered(guess, analysis.as_ref())?
@@ -769,15 +776,6 @@ impl Problem {
             }
             None => 0,
         };
-        if options.solver == SolverKind::Schur {
-            self.mark_eliminated();
-        }
-        let forward = observer.clone();
-        let mut optimizer = Optimizer::new(options).on_iteration(move |s| {
-            if let Ok(mut f) = forward.lock() {
-                f(&Event::Iteration(*s));
-            }
-        });
         let name = self.name.clone();
         let fail = |source| ProblemError::Optimize {
             name: name.clone(),

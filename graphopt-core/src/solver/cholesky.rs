@@ -56,6 +56,14 @@ pub const SUPERNODAL_FILL_PER_COLUMN: f64 = 14.0;
 /// block time supernodal (mixed precision); sphere2500 (15 blocks of 6) 40 against 33 ms.
 pub const BLOCK_FACTOR_BLOCKS_PER_COLUMN: f64 = 10.0;
 
+/// Whether a factor of `nnz` entries for `pattern` is sparse enough for the block factorization
+/// (at most [`BLOCK_FACTOR_BLOCKS_PER_COLUMN`] blocks per block column, on average).
+fn block_factor_fits(pattern: &BlockPattern, nnz: f64) -> bool {
+    let n = pattern.dim().max(1) as f64;
+    let mean_dim = n / pattern.num_blocks().max(1) as f64;
+    nnz / n <= BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim
+}
+
 /// How to choose between the block, simplicial and supernodal factorizations.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SupernodalChoice {
@@ -639,14 +647,12 @@ impl SparseCholesky {
         if !shareable {
             return self.analyze(pattern);
         }
-        let n = pattern.dim();
-        if self.choice == SupernodalChoice::ByFill {
-            let fill = symbolic.nnz(&pattern.block_dim) as f64 / n.max(1) as f64;
-            let mean_dim = n as f64 / pattern.num_blocks().max(1) as f64;
-            if fill > BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim {
-                return self.analyze(pattern);
-            }
+        if self.choice == SupernodalChoice::ByFill
+            && !block_factor_fits(pattern, symbolic.nnz(&pattern.block_dim) as f64)
+        {
+            return self.analyze(pattern);
         }
+        let n = pattern.dim();
         let block = BlockFactor::with_symbolic(pattern, Arc::clone(symbolic))?;
         self.orderings_tried = pattern.orderings_tried;
         self.candidates = vec![Candidate::Block(Box::new(block))];
@@ -734,16 +740,13 @@ impl LinearSolver for SparseCholesky {
                 // nnz(L) is known exactly from the block ordering's cost: no need for a
                 // simplicial analysis first (23 ms on sphere2500) to decide.
                 let fill = cost.nnz / n.max(1) as f64;
-                let mean_dim = n as f64 / pattern.num_blocks().max(1) as f64;
-                vec![
-                    if fill <= BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim && pattern.ordered {
-                        block()?
-                    } else if fill > SUPERNODAL_FILL_PER_COLUMN {
-                        faer(SUPERNODAL)?
-                    } else {
-                        faer(SIMPLICIAL)?
-                    },
-                ]
+                vec![if pattern.ordered && block_factor_fits(pattern, cost.nnz) {
+                    block()?
+                } else if fill > SUPERNODAL_FILL_PER_COLUMN {
+                    faer(SUPERNODAL)?
+                } else {
+                    faer(SIMPLICIAL)?
+                }]
             }
             SupernodalChoice::Measure => {
                 let mut c = vec![faer(SIMPLICIAL)?, faer(SUPERNODAL)?];

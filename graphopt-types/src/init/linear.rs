@@ -34,24 +34,16 @@ pub(crate) struct Relation<const N: usize, const K: usize> {
 /// What the solves of one initialization share: the caller's elimination order, if any, and
 /// the preparation of the last solve ([`Prepared`]).
 pub(crate) struct Preparation<'a> {
-    /// A fill-reducing rank per node (the optimizer's block of each vertex,
-    /// [`Structure::block_of`](graphopt_core::Structure::block_of)), `u32::MAX` for nodes it
-    /// does not order: when every unknown has one, the unknowns are numbered by it instead of
-    /// by an AMD run of their own.
-    rank: Option<&'a [u32]>,
-    /// The optimizer's block symbolic factor: a solve whose pattern has its block graph
-    /// shares it ([`SparseCholesky::analyze_sharing`]).
-    symbolic: Option<&'a Arc<BlockSymbolic>>,
+    /// The optimizer's order and block symbolic factor ([`Analysis`]), if given.
+    analysis: Option<Analysis<'a>>,
     prepared: Option<Prepared>,
 }
 
 impl<'a> Preparation<'a> {
-    /// A preparation that orders the unknowns as `analysis` says, if given (see
-    /// [`Analysis`]).
+    /// A preparation that orders and analyzes the unknowns as `analysis` says, if given.
     pub(crate) fn new(analysis: Option<&Analysis<'a>>) -> Self {
         Self {
-            rank: analysis.map(|a| a.rank),
-            symbolic: analysis.and_then(|a| a.block_symbolic),
+            analysis: analysis.copied(),
             prepared: None,
         }
     }
@@ -166,7 +158,8 @@ pub(crate) fn solve<const N: usize, const K: usize>(
     relations: &[Relation<N, K>],
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
-    let (rank, symbolic) = (preparation.rank, preparation.symbolic);
+    let rank = preparation.analysis.map(|a| a.rank);
+    let symbolic = preparation.analysis.and_then(|a| a.block_symbolic);
     let prepared = &mut preparation.prepared;
     let mut out: Vec<SMatrix<f64, N, K>> = known
         .iter()
