@@ -1196,12 +1196,21 @@ impl Incremental {
     /// Recomputes `Δ` of the affected vertices (in `order`, their elimination order) and down
     /// the tree while a vertex above changed by more than the wildfire threshold; writes their
     /// estimates. Returns how many were recomputed.
+    ///
+    /// Below the affected set the tree is walked a level at a time: a column's rows are its
+    /// ancestors, so once a level is solved the next one's wildfire tests are all decided.
+    /// After a loop closure most of the tree is recomputed, one column of a hundred entries
+    /// each, and the time goes into waiting for memory: each column's entry, rows and panel
+    /// are separate heap blocks, a dependent chain of cache misses per column when visited
+    /// one by one. Testing a whole level first lets those loads of different columns overlap
+    /// (the first touch of each panel included), and the test reads the parent (one of its
+    /// rows) from the per-vertex `parent` array before it reads the column's rows.
     fn back_substitute(&mut self, _affected: &[u32], order: &[u32], epoch: u32) -> usize {
         let wf = self.options.wildfire_threshold;
         // `mark2 == changed` flags vertices whose Δ changed by more than `wf`.
         let changed = epoch | 1 << 30;
         let mut count = 0;
-        let mut stack = Vec::new();
+        let mut level = Vec::new();
         for &a in order.iter().rev() {
             if self.solve_delta(a as usize, wf) {
                 self.mark2[a as usize] = changed;
@@ -1209,24 +1218,39 @@ impl Incremental {
             count += 1;
             for &c in &self.children[a as usize] {
                 if self.mark[c as usize] != epoch {
-                    stack.push(c);
+                    level.push(c);
                 }
             }
         }
-        while let Some(c) = stack.pop() {
-            let c = c as usize;
-            let any = self.cols[c]
-                .rows
-                .iter()
-                .any(|&r| self.mark2[r as usize] == changed);
-            if !any {
-                continue;
+        let mut next = Vec::new();
+        let mut pass = Vec::new();
+        while !level.is_empty() {
+            pass.clear();
+            let mut touched = 0.0;
+            for &c in &level {
+                let c = c as usize;
+                let col = &self.cols[c];
+                let p = self.parent[c];
+                debug_assert!(p == NONE || col.rows.contains(&p));
+                let any = (p != NONE && self.mark2[p as usize] == changed)
+                    || col.rows.iter().any(|&r| self.mark2[r as usize] == changed);
+                if any {
+                    let last_row = col.rows.last().copied().unwrap_or(0);
+                    touched += col.panel.first().copied().unwrap_or(0.0) + f64::from(last_row);
+                    pass.push(c as u32);
+                }
             }
-            if self.solve_delta(c, wf) {
-                self.mark2[c] = changed;
+            std::hint::black_box(touched);
+            for &c in &pass {
+                let c = c as usize;
+                if self.solve_delta(c, wf) {
+                    self.mark2[c] = changed;
+                }
+                count += 1;
+                next.extend_from_slice(&self.children[c]);
             }
-            count += 1;
-            stack.extend_from_slice(&self.children[c]);
+            std::mem::swap(&mut level, &mut next);
+            next.clear();
         }
         count
     }
