@@ -9,7 +9,12 @@
 //! [`Tags`] maps tags to types, and new types are added there.
 
 use std::any::TypeId;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+// Hash maps keyed by file ids and tags, looked up once or twice per line: foldhash's seeded
+// hasher instead of SipHash (which was an eighth of reading a 2D file), still randomized
+// against crafted ids.
+use foldhash::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -137,7 +142,7 @@ fn read_edge<Ed: G2oEdge<E, D>, const E: usize, const D: usize>(
     let mut any = Vec::with_capacity(n);
     let mut toks = Vec::with_capacity(n);
     for k in 0..n {
-        let tok = f.token(&format!("vertex id #{} of the edge", k + 1))?;
+        let tok = f.token_with(&|| format!("vertex id #{} of the edge", k + 1))?;
         let id: i64 = tok
             .parse()
             .map_err(|_| f.error_at(tok, "an integer vertex id"))?;
@@ -235,10 +240,10 @@ impl Tags {
     /// An empty table.
     pub fn empty() -> Self {
         Self {
-            readers: HashMap::new(),
-            vertex_writers: HashMap::new(),
+            readers: HashMap::default(),
+            vertex_writers: HashMap::default(),
             edge_writers: Vec::new(),
-            origins: HashMap::new(),
+            origins: HashMap::default(),
         }
     }
 
@@ -428,7 +433,23 @@ impl G2oGraph {
         let total = bytes.len() as u64;
         let step = (total / 100).max(1);
         let (mut parsed, mut next_report) = (0u64, step);
-        for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        // The lines as `split(|&b| b == b'\n')` gives them, found by memchr (a byte at a time,
+        // the splitting and the comment and NUL scans were a tenth of reading a file).
+        let mut rest = Some(bytes);
+        let lines = std::iter::from_fn(move || {
+            let r = rest?;
+            Some(match memchr::memchr(b'\n', r) {
+                Some(k) => {
+                    rest = Some(&r[k + 1..]);
+                    &r[..k]
+                }
+                None => {
+                    rest = None;
+                    r
+                }
+            })
+        });
+        for (i, raw) in lines.enumerate() {
             let line_no = i + 1;
             parsed += raw.len() as u64 + 1;
             if parsed >= next_report {
@@ -443,7 +464,7 @@ impl G2oGraph {
                     expected: "text (this line is not valid UTF-8: is the file binary?)".into(),
                 });
             };
-            if line.contains('\0') {
+            if memchr::memchr(0, raw).is_some() {
                 return Err(ParseError {
                     line: line_no,
                     column: 0,
@@ -451,7 +472,8 @@ impl G2oGraph {
                     expected: "text (this line holds NUL bytes: is the file binary?)".into(),
                 });
             }
-            let line = line.split('#').next().unwrap_or("");
+            // `#` is ASCII: its byte offset is a char boundary.
+            let line = memchr::memchr(b'#', raw).map_or(line, |k| &line[..k]);
             let mut f =
                 Fields::new(line, line_no).with_repair_information(options.repair_information);
             let Some(tag) = f.next_token() else { continue };

@@ -191,8 +191,13 @@ impl<'a> Fields<'a> {
 
     /// The next token, or an error naming what was expected.
     pub fn token(&mut self, what: &str) -> Result<&'a str, ParseError> {
-        self.next_token()
-            .ok_or_else(|| self.error_line(what.to_string()))
+        self.token_with(&|| what.to_string())
+    }
+
+    /// As [`token`](Self::token), what was expected described by a closure, formatted only
+    /// on an error (a message formatted per token was a tenth of reading a file).
+    pub fn token_with(&mut self, what: &dyn Fn() -> String) -> Result<&'a str, ParseError> {
+        self.next_token().ok_or_else(|| self.error_line(what()))
     }
 
     /// The next token as a finite number.
@@ -202,7 +207,7 @@ impl<'a> Fields<'a> {
 
     /// As [`f64`](Self::f64), what was expected described by a closure: the messages are
     /// formatted only on an error (formatting them for every field was most of a read).
-    fn f64_described(&mut self, what: &dyn Fn() -> String) -> Result<f64, ParseError> {
+    pub fn f64_described(&mut self, what: &dyn Fn() -> String) -> Result<f64, ParseError> {
         let tok = self
             .next_token()
             .ok_or_else(|| self.error_line(format!("a number ({})", what())))?;
@@ -341,9 +346,13 @@ pub fn nearest_positive_definite<const N: usize>(
 }
 
 /// Whether a symmetric matrix is positive semi-definite (to a relative tolerance).
+///
+/// A Cholesky factorization (on the stack) settles the common case, a positive-definite
+/// matrix; only a matrix it refuses gets the eigenvalues (a heap matrix and an iterative
+/// decomposition per edge were a fifth of reading a 3D file).
 pub fn is_psd<const N: usize>(m: &SMatrix<f64, N, N>) -> bool {
     let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    if scale == 0.0 {
+    if scale == 0.0 || m.cholesky().is_some() {
         return true;
     }
     let eig = nalgebra::DMatrix::from_column_slice(N, N, m.as_slice()).symmetric_eigenvalues();

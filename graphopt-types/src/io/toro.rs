@@ -82,7 +82,7 @@ fn edge_ids<V: graphopt_core::Vertex>(
     let mut out = [None, None];
     let mut first = None;
     for (k, slot) in out.iter_mut().enumerate() {
-        let tok = f.token(&format!("vertex id #{} of the edge", k + 1))?;
+        let tok = f.token_with(&|| format!("vertex id #{} of the edge", k + 1))?;
         let id: i64 = tok
             .parse()
             .map_err(|_| f.error_at(tok, "an integer vertex id"))?;

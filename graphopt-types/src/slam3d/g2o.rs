@@ -30,11 +30,11 @@ fn read_quaternion(f: &mut Fields<'_>, what: &str) -> Result<UnitQuaternion<f64>
     let mut toks = [""; 4];
     let mut v = [0.0; 4];
     for k in 0..4 {
-        let expected = format!("a number ({what} {})", NAMES[k]);
-        let tok = f.token(&expected)?;
+        let expected = || format!("a number ({what} {})", NAMES[k]);
+        let tok = f.token_with(&expected)?;
         match tok.parse::<f64>() {
             Ok(x) if x.is_finite() => v[k] = x,
-            _ => return Err(f.error_at(tok, expected)),
+            _ => return Err(f.error_at(tok, expected())),
         }
         toks[k] = tok;
     }
@@ -59,7 +59,12 @@ fn read_quaternion(f: &mut Fields<'_>, what: &str) -> Result<UnitQuaternion<f64>
 
 /// Reads `x y z qx qy qz qw`.
 fn read_pose(f: &mut Fields<'_>, what: &str) -> Result<SE3, ParseError> {
-    let [x, y, z] = f.array::<3>(&format!("{what} x y z"))?;
+    // `array`'s messages, formatted only on an error.
+    let mut t = [0.0; 3];
+    for (i, v) in t.iter_mut().enumerate() {
+        *v = f.f64_described(&|| format!("{what} x y z #{}", i + 1))?;
+    }
+    let [x, y, z] = t;
     let q = read_quaternion(f, what)?;
     Ok(SE3::new(Vector3::new(x, y, z), q))
 }
