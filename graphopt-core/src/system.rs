@@ -18,6 +18,11 @@ pub const MIN_SCALED_DIAGONAL: f64 = 1e-6;
 /// Upper clamp of a diagonal entry used as a damping scale (as Ceres).
 pub const MAX_SCALED_DIAGONAL: f64 = 1e32;
 
+/// Relative residual to which [`System::predicted_decrease`] refines its solve: `bᵀx` is then
+/// within about this fraction of `bᵀH̃⁻¹b` (the error of `x` enters it only through the
+/// residual), and the stopping rule's threshold is a tolerance, not a digit.
+pub const PREDICTED_DECREASE_TOLERANCE: f64 = 1e-3;
+
 /// Accumulated wall time of each phase, in seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PhaseTimes {
@@ -209,9 +214,16 @@ impl System {
     /// the decrease of chi2 the Gauss-Newton model predicts for the full step `−H⁻¹ b` (the
     /// squared Newton decrement; chi2 carries no ½). One solve, no factorization. `None` if
     /// the solve fails or nothing was factored.
+    ///
+    /// The solve is refined only to [`PREDICTED_DECREASE_TOLERANCE`]
+    /// ([`LinearSolver::solve_to`]): the stopping rule compares the decrease with a tolerance,
+    /// and the model itself (a factor of the previous linearization) is no closer.
     pub fn predicted_decrease(&mut self) -> Option<f64> {
         let mut x = self.b.clone();
-        self.solve_factored(&mut x).ok()?;
+        let t = Instant::now();
+        let r = self.solver.solve_to(&mut x, PREDICTED_DECREASE_TOLERANCE);
+        self.times.solve += t.elapsed().as_secs_f64();
+        r.ok()?;
         let d: f64 = x.iter().zip(&self.b).map(|(x, b)| x * b).sum();
         d.is_finite().then_some(d)
     }

@@ -103,9 +103,9 @@ impl Candidate {
             Candidate::Block(b) => b.factor(a.val(), epsilon),
         }
     }
-    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+    fn solve(&mut self, rhs: &mut [f64], tolerance: f64) -> Result<(), SolverError> {
         match self {
-            Candidate::Faer(f) => f.solve(rhs),
+            Candidate::Faer(f) => f.solve(rhs, tolerance),
             Candidate::Block(b) => {
                 b.solve(rhs);
                 Ok(())
@@ -494,7 +494,10 @@ impl Factor {
         self.factor_lower_double(epsilon)
     }
 
-    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+    /// Solves with the last factor; the single-precision one refined until the relative
+    /// residual is at most `tolerance` (at least [`REFINEMENT_TOLERANCE`]).
+    fn solve(&mut self, rhs: &mut [f64], tolerance: f64) -> Result<(), SolverError> {
+        let tolerance = tolerance.max(REFINEMENT_TOLERANCE);
         if self.single {
             let (Some(m), Some(lower)) = (self.mixed.as_mut(), self.lower.as_ref()) else {
                 unreachable!("single precision needs the lower copy");
@@ -526,7 +529,7 @@ impl Factor {
                 for (r, &q) in m.r.iter_mut().zip(&m.q) {
                     *r -= alpha * q;
                 }
-                if inf_norm(&m.r) <= REFINEMENT_TOLERANCE * b_norm {
+                if inf_norm(&m.r) <= tolerance * b_norm {
                     rhs.copy_from_slice(&m.x);
                     return Ok(());
                 }
@@ -824,11 +827,15 @@ impl LinearSolver for SparseCholesky {
     }
 
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError> {
+        self.solve_to(rhs, REFINEMENT_TOLERANCE)
+    }
+
+    fn solve_to(&mut self, rhs: &mut [f64], tolerance: f64) -> Result<(), SolverError> {
         if !self.factored {
             return Err(SolverError::NotFactored);
         }
         let c = self.chosen.ok_or(SolverError::NotFactored)?;
-        self.candidates[c].solve(rhs)?;
+        self.candidates[c].solve(rhs, tolerance)?;
         if rhs.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {

@@ -43,6 +43,17 @@ pub trait LinearSolver: Send {
     }
     /// Overwrites `rhs` with the solution of `H x = rhs` for the last factored values.
     fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolverError>;
+    /// As [`solve`](Self::solve), where the solver refines iteratively (the mixed-precision
+    /// Cholesky) only until the relative residual `‖H x − rhs‖∞ ≤ tolerance · ‖rhs‖∞`: for
+    /// estimates that need a few digits, such as the decrease the stopping rule predicts
+    /// ([`System::predicted_decrease`](crate::System::predicted_decrease)), whose full
+    /// refinement is several solves with a factor of hundreds of millions of entries on a
+    /// million-pose graph. By default, and with a tolerance below the solver's own, the full
+    /// solve.
+    fn solve_to(&mut self, rhs: &mut [f64], tolerance: f64) -> Result<(), SolverError> {
+        let _ = tolerance;
+        self.solve(rhs)
+    }
     /// The block symbolic factor the solver analyzed, for systems over the same block graph
     /// to share ([`SparseCholesky::analyze_sharing`]); `None` by default.
     fn block_symbolic(&self) -> Option<std::sync::Arc<BlockSymbolic>> {
