@@ -254,6 +254,9 @@ pub struct Incremental {
     gather: Vec<f64>,
     /// Scratch of the row updates' Householder folding.
     fold_scratch: front::FoldScratch,
+    /// Scratch of the refactorization: a frontal matrix's panel part and right-hand side.
+    front_scratch: Vec<f64>,
+    rhs_scratch: Vec<f64>,
     /// AVX2 + FMA for back-substitution's products where the processor has them.
     #[cfg(target_arch = "x86_64")]
     simd: Option<pulp::x86::V3>,
@@ -324,6 +327,8 @@ impl Incremental {
             rowmap: Vec::new(),
             gather: Vec::new(),
             fold_scratch: front::FoldScratch::default(),
+            front_scratch: Vec::new(),
+            rhs_scratch: Vec::new(),
             #[cfg(target_arch = "x86_64")]
             simd: pulp::x86::V3::try_new(),
             last_front_entries: 0,
@@ -956,6 +961,10 @@ impl Incremental {
         let mut rowmap = std::mem::take(&mut self.rowmap);
         rowmap.resize(self.dim.len(), NONE);
         let mut smap: Vec<usize> = Vec::new();
+        let (mut front_buf, mut rhs_buf) = (
+            std::mem::take(&mut self.front_scratch),
+            std::mem::take(&mut self.rhs_scratch),
+        );
         let mut r0 = 0;
         self.last_front_entries = 0;
         while r0 < n {
@@ -990,9 +999,16 @@ impl Incremental {
             // the update matrix in place), and its right-hand side.
             let s = m - ds;
             self.last_front_entries += m * m;
-            let mut front = vec![0.0; m * ds];
+            // The panel part and the right-hand side are scratch, reused from front to front
+            // (a fresh large allocation is a fresh mapping, page-faulted in as it is zeroed);
+            // the update matrix becomes the column's.
+            front_buf.clear();
+            front_buf.resize(m * ds, 0.0);
+            let front = &mut front_buf;
             let mut update = vec![0.0; s * s];
-            let mut rhs = vec![0.0; m];
+            rhs_buf.clear();
+            rhs_buf.resize(m, 0.0);
+            let rhs = &mut rhs_buf;
             // H: the cached local systems of the edges at each member, into its columns.
             for (mi, &a) in members.iter().enumerate() {
                 let (da, o) = (self.dim[a], member_off[mi]);
@@ -1099,7 +1115,7 @@ impl Incremental {
             let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
             // The panel becomes `L`'s columns, the trailing part `F_rr − L_r L_rᵀ` (the update
             // matrix).
-            if let Err(c) = front::eliminate(&mut front, m, ds, &mut update, epsilon) {
+            if let Err(c) = front::eliminate(front, m, ds, &mut update, epsilon) {
                 self.rowmap = rowmap;
                 let mi = member_off.partition_point(|&o| o <= c) - 1;
                 return Err(SolverError::NotPositiveDefinite {
@@ -1156,6 +1172,7 @@ impl Incremental {
             r0 = r1 + 1;
         }
         self.rowmap = rowmap;
+        (self.front_scratch, self.rhs_scratch) = (front_buf, rhs_buf);
         // Commit.
         let base = self.next_pos;
         self.next_pos += n as u64;
