@@ -136,6 +136,8 @@ pub struct UpdateStats {
     pub refreshed: usize,
     /// Wall time of the update, in seconds.
     pub seconds: f64,
+    /// Of which the back-substitution (`Δ` and the estimates of the recomputed vertices).
+    pub solve_seconds: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -646,7 +648,9 @@ impl Incremental {
                     stats.in_place = true;
                     stats.split = std::mem::take(&mut self.splits);
                     stats.affected = order.len();
+                    let ts = Instant::now();
                     stats.recomputed = self.back_substitute(&order, &order, epoch);
+                    stats.solve_seconds = ts.elapsed().as_secs_f64();
                     stats.factor_entries = self.factor_entries;
                     stats.refreshed = std::mem::take(&mut self.refreshed);
                     stats.seconds = t.elapsed().as_secs_f64();
@@ -706,7 +710,9 @@ impl Incremental {
                 Ok(order) => {
                     stats.front_entries = self.last_front_entries;
                     self.needs_full = false;
+                    let ts = Instant::now();
                     stats.recomputed = self.back_substitute(&affected, &order, epoch);
+                    stats.solve_seconds = ts.elapsed().as_secs_f64();
                 }
                 Err(e) => {
                     self.needs_full = true;

@@ -52,7 +52,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let mut next = 0;
     let mut trace = String::new();
     if args.trace.is_some() {
-        trace.push_str("update,seconds,new_edges,relinearized,linearized_edges,affected,in_place,full,split,refreshed,front_entries,recomputed,factor_entries\n");
+        trace.push_str("update,seconds,new_edges,relinearized,linearized_edges,affected,in_place,full,split,refreshed,front_entries,recomputed,factor_entries,solve_seconds\n");
     }
     let report = p
         .replay(&options, |done, total, s| {
@@ -60,7 +60,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                 use std::fmt::Write;
                 let _ = writeln!(
                     trace,
-                    "{done},{:.6e},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{done},{:.6e},{},{},{},{},{},{},{},{},{},{},{},{:.6e}",
                     s.seconds,
                     s.new_edges,
                     s.relinearized,
@@ -72,7 +72,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
                     s.refreshed,
                     s.front_entries,
                     s.recomputed,
-                    s.factor_entries
+                    s.factor_entries,
+                    s.solve_seconds
                 );
             }
             // About twenty progress lines, and the last one.
