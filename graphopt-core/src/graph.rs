@@ -82,6 +82,18 @@ impl VertexStores {
         }
     }
 
+    /// The estimates of every vertex of type `V`, mutable (empty, and no store created, if
+    /// there is none).
+    pub(crate) fn get_mut<V: Vertex>(&mut self) -> &mut [V] {
+        match self.index.get(&TypeId::of::<V>()) {
+            Some(&s) => self.stores[s]
+                .as_any_mut()
+                .downcast_mut::<Vec<V>>()
+                .expect("store registered under its own TypeId"),
+            None => &mut [],
+        }
+    }
+
     /// A copy of every store (same types, same store indices).
     pub(crate) fn clone_all(&self) -> Self {
         Self {
@@ -463,6 +475,13 @@ impl Graph {
     /// Every vertex of type `V`, in insertion order of that type.
     pub fn vertices_of<V: Vertex>(&self) -> &[V] {
         self.stores.get::<V>()
+    }
+
+    /// Every vertex of type `V`, in insertion order of that type (indexed as
+    /// [`vertices_of`](Self::vertices_of)), mutable: many estimates set with one lookup of the
+    /// type, where [`vertex_mut`](Self::vertex_mut) looks it up (a hash) per vertex.
+    pub fn vertices_of_mut<V: Vertex>(&mut self) -> &mut [V] {
+        self.stores.get_mut::<V>()
     }
 
     /// Every edge of type `Ed`, in insertion order.

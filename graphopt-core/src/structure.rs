@@ -71,12 +71,72 @@ impl BlockPattern {
         adj: Vec<Vec<usize>>,
     ) -> Result<Self, OptimizeError> {
         let mut p = Self::blocks_only(block_dim, adj);
-        let nb = p.num_blocks();
-        let (block_dim, block_start) = (&p.block_dim, &p.block_start);
-        let (block_col_ptr, block_row_idx) = (&p.block_col_ptr, &p.block_row_idx);
+        p.expand_scalars()?;
+        Ok(p)
+    }
+
+    /// The pattern with the given block sizes and block upper pattern (rows `i ≤ j` of each
+    /// block column `j`, sorted, the diagonal last), such as another system's over the same
+    /// block graph: [`from_block_adjacency`](Self::from_block_adjacency) without collecting,
+    /// sorting and deduplicating an adjacency (the global start's systems on the optimizer's
+    /// block graph: a fifth of the 2D start's instructions went there).
+    ///
+    /// # Panics
+    /// If the arrays do not describe `block_dim.len()` block columns.
+    pub fn from_block_pattern(
+        block_dim: Vec<usize>,
+        block_col_ptr: Vec<usize>,
+        block_row_idx: Vec<usize>,
+    ) -> Result<Self, OptimizeError> {
+        let nb = block_dim.len();
+        assert_eq!(
+            block_col_ptr.len(),
+            nb + 1,
+            "one column pointer per block, and one"
+        );
+        let mut block_start = Vec::with_capacity(nb + 1);
+        block_start.push(0);
+        for &d in &block_dim {
+            block_start.push(block_start.last().unwrap() + d);
+        }
+        let mut p = Self {
+            block_dim,
+            block_start,
+            block_col_ptr,
+            block_row_idx,
+            col_ptr: Vec::new(),
+            row_idx: Vec::new(),
+            num_kept_blocks: nb,
+            ordered: false,
+            orderings_tried: 0,
+        };
+        p.expand_scalars()?;
+        Ok(p)
+    }
+
+    /// Fills the scalar arrays from the block level.
+    fn expand_scalars(&mut self) -> Result<(), OptimizeError> {
+        let nb = self.num_blocks();
+        let (block_dim, block_start) = (&self.block_dim, &self.block_start);
+        let (block_col_ptr, block_row_idx) = (&self.block_col_ptr, &self.block_row_idx);
         let n = block_start[nb];
+        // The exact size: each block column's rows, repeated over its columns, less the
+        // diagonal block's strict lower triangle.
+        let nnz: usize = (0..nb)
+            .map(|j| {
+                let rows: usize = block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]]
+                    .iter()
+                    .map(|&i| block_dim[i])
+                    .sum();
+                let d = block_dim[j];
+                rows * d - d * (d.saturating_sub(1)) / 2
+            })
+            .sum();
+        if nnz > u32::MAX as usize {
+            return Err(OptimizeError::TooLarge);
+        }
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
+        let mut row_idx = Vec::with_capacity(nnz);
         col_ptr.push(0);
         for j in 0..nb {
             let rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
@@ -88,12 +148,9 @@ impl BlockPattern {
                 col_ptr.push(row_idx.len());
             }
         }
-        if row_idx.len() > u32::MAX as usize {
-            return Err(OptimizeError::TooLarge);
-        }
-        p.col_ptr = col_ptr;
-        p.row_idx = row_idx;
-        Ok(p)
+        self.col_ptr = col_ptr;
+        self.row_idx = row_idx;
+        Ok(())
     }
 
     /// The block level of [`from_block_adjacency`](Self::from_block_adjacency) only (the scalar

@@ -36,12 +36,25 @@ pub struct BlockSymbolic {
     /// column `j`'s list.
     update_ptr: Vec<usize>,
     update_target: Vec<u32>,
+    /// For every block of `H` (by its index in `h_row_idx`), the index in `rows` of the block
+    /// of `L` it initializes: block `(I, J)`, `I ≤ J`, of `H` is block `(J, I)` of `L`. It does
+    /// not depend on the block dimensions, so every system sharing this factor places its
+    /// entries without a search.
+    h_in_l: Vec<u32>,
 }
 
 impl BlockSymbolic {
     /// Whether `pattern` has the block graph (in the same order) this was computed for.
     pub fn fits(&self, pattern: &BlockPattern) -> bool {
         pattern.block_col_ptr == self.h_col_ptr && pattern.block_row_idx == self.h_row_idx
+    }
+
+    /// The block upper pattern of `H` this was computed for, compressed by column (as
+    /// [`BlockPattern::block_col_ptr`] and [`BlockPattern::block_row_idx`]): what a system
+    /// over the same block graph builds its pattern from
+    /// ([`BlockPattern::from_block_pattern`]) to share this factor.
+    pub fn block_pattern(&self) -> (&[usize], &[usize]) {
+        (&self.h_col_ptr, &self.h_row_idx)
     }
 
     /// Scalar entries of `L` (whole diagonal blocks) for these block dimensions.
@@ -160,6 +173,26 @@ impl BlockSymbolic {
                 map[r] = u32::MAX;
             }
         }
+        // Block (I, J) of H is found in column I of L by a cursor per column: the columns J
+        // of H are visited in increasing order, and so are the rows of every column of L.
+        let mut cursor = col_ptr[..nb].to_vec();
+        let mut h_in_l = Vec::with_capacity(pattern.block_row_idx.len());
+        for jb in 0..nb {
+            for &ib in
+                &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]]
+            {
+                let end = col_ptr[ib + 1];
+                let mut q = cursor[ib];
+                while q < end && rows[q] < jb {
+                    q += 1;
+                }
+                if q == end || rows[q] != jb {
+                    return Err(missing());
+                }
+                cursor[ib] = q;
+                h_in_l.push(q as u32);
+            }
+        }
         Ok(Self {
             h_col_ptr: pattern.block_col_ptr.clone(),
             h_row_idx: pattern.block_row_idx.clone(),
@@ -167,6 +200,7 @@ impl BlockSymbolic {
             rows,
             update_ptr,
             update_target,
+            h_in_l,
         })
     }
 }
@@ -213,38 +247,40 @@ impl BlockFactor {
             len += r * dim[j];
         }
         panel_base.push(len);
-        let position = |i: usize, j: usize| -> Option<usize> {
-            let col = &rows[col_ptr[j]..col_ptr[j + 1]];
-            col.binary_search(&i).ok().map(|k| col_ptr[j] + k)
-        };
-        let missing = || SolverError::Factorization("block factor: block missing from L".into());
         // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
-        // block (J, I), local row c − start(J), local column r − start(I).
-        // Each block of H is looked up once, not once per scalar entry.
-        let mut scatter = Vec::with_capacity(pattern.nnz());
-        let mut block_of = Vec::new();
+        // block (J, I), local row c − start(J), local column r − start(I). The pattern holds,
+        // in every scalar column of block column J, the rows of its blocks I in increasing
+        // order, the diagonal block's up to the diagonal (`BlockPattern`'s layout): block by
+        // block, each entry's place in H's value array is known without walking the rows
+        // (a quarter of the cost per entry, and the 1 × 1 and 2 × 2 systems of the start have
+        // few entries per block).
+        let mut scatter = vec![0usize; pattern.nnz()];
+        let layout =
+            || SolverError::Factorization("block factor: pattern not in block layout".into());
         for jb in 0..nb {
-            let block_rows =
-                &pattern.block_row_idx[pattern.block_col_ptr[jb]..pattern.block_col_ptr[jb + 1]];
-            block_of.clear();
-            for &ib in block_rows {
-                block_of.push(position(jb, ib).ok_or_else(missing)?);
-            }
-            for c in start[jb]..start[jb] + dim[jb] {
-                let mut k = 0;
-                for p in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
-                    let r = pattern.row_idx[p];
-                    // Rows come in increasing order, so do their blocks.
-                    while start[block_rows[k]] + dim[block_rows[k]] <= r {
-                        k += 1;
+            let (h0, h1) = (pattern.block_col_ptr[jb], pattern.block_col_ptr[jb + 1]);
+            let (dj, sj) = (dim[jb], start[jb]);
+            let mut above = 0;
+            for (&ib, &blk) in pattern.block_row_idx[h0..h1]
+                .iter()
+                .zip(&sym.h_in_l[h0..h1])
+            {
+                let dest = panel_base[ib] + row_in_panel[blk as usize];
+                let ld = panel_rows[ib];
+                for lc in 0..dj {
+                    let rows = if ib == jb { lc + 1 } else { dim[ib] };
+                    let p0 = pattern.col_ptr[sj + lc] + above;
+                    let (s, d) = (&mut scatter[p0..p0 + rows], dest + lc);
+                    for (lr, q) in s.iter_mut().enumerate() {
+                        *q = d + lr * ld;
                     }
-                    let (ib, blk) = (block_rows[k], block_of[k]);
-                    scatter.push(
-                        panel_base[ib]
-                            + (r - start[ib]) * panel_rows[ib]
-                            + row_in_panel[blk]
-                            + (c - start[jb]),
-                    );
+                }
+                above += dim[ib];
+            }
+            // Each column holds exactly those rows.
+            for lc in 0..dj {
+                if pattern.col_ptr[sj + lc + 1] - pattern.col_ptr[sj + lc] != above - dj + lc + 1 {
+                    return Err(layout());
                 }
             }
         }
@@ -292,32 +328,41 @@ impl BlockFactor {
     }
 
     /// [`factor`](Self::factor) when every block is `D × D`: the updates are fixed-size
-    /// products on stack copies of the blocks.
+    /// products on stack copies of the blocks, the diagonal block's factor and the panel's
+    /// triangular solve are unrolled for `D`, and a block's row in its panel is `D` times its
+    /// place in its column (no lookup; the same operations in the same order as the general
+    /// code, so the same bits). For the start's 1 × 1 and 2 × 2 systems the per-block work
+    /// is a few flops, and the lookups and calls around it were most of the cost.
     fn factor_uniform<const D: usize>(&mut self, epsilon: f64) -> Result<(), SolverError> {
         let nb = self.dim.len();
+        let sym = &*self.sym;
         for j in 0..nb {
             let rj = self.panel_rows[j];
             let (left, right) = self.values.split_at_mut(self.panel_base[j + 1]);
             let panel = &mut left[self.panel_base[j]..];
-            dense_llt(panel, rj, D, epsilon).map_err(|c| SolverError::NotPositiveDefinite {
-                column: Some(self.start[j] + c),
+            dense_llt_fixed::<D>(panel, rj, epsilon).map_err(|c| {
+                SolverError::NotPositiveDefinite {
+                    column: Some(self.start[j] + c),
+                }
             })?;
-            solve_lower_transpose_right(panel, rj, D);
+            solve_lower_transpose_right_fixed::<D>(panel, rj);
             let panel = &*panel;
-            let (c0, c1) = (self.sym.col_ptr[j], self.sym.col_ptr[j + 1]);
-            let mut u = self.sym.update_ptr[j];
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            let targets = &sym.update_target[sym.update_ptr[j]..sym.update_ptr[j + 1]];
+            let mut u = 0;
             for a in c0 + 1..c1 {
-                let ia = self.sym.rows[a];
-                let la = load_block::<D>(panel, rj, self.row_in_panel[a]);
+                let ia = sym.rows[a];
+                let la = load_block::<D>(panel, rj, D * (a - c0));
                 let base_a = self.panel_base[ia] - self.panel_base[j + 1];
                 let rows_a = self.panel_rows[ia];
+                let first_a = sym.col_ptr[ia];
+                let target = &mut right[base_a..base_a + rows_a * D];
                 for b in a..c1 {
-                    let lb = load_block::<D>(panel, rj, self.row_in_panel[b]);
-                    let t = self.sym.update_target[u] as usize;
+                    let lb = load_block::<D>(panel, rj, D * (b - c0));
+                    let t0 = D * (targets[u] as usize - first_a);
                     u += 1;
-                    let t0 = base_a + self.row_in_panel[t];
                     for c in 0..D {
-                        let col = &mut right[t0 + c * rows_a..][..D];
+                        let col = &mut target[t0 + c * rows_a..][..D];
                         for (r, x) in col.iter_mut().enumerate() {
                             let mut acc = 0.0;
                             for k in 0..D {
@@ -503,6 +548,7 @@ fn load_block<const D: usize>(panel: &[f64], ld: usize, row0: usize) -> [[f64; D
 
 /// In-place Cholesky of the leading `d × d` block of a column-major panel with `ld` rows
 /// (lower triangle). Returns the local column of a pivot at or below `epsilon` (or NaN).
+#[inline]
 fn dense_llt(panel: &mut [f64], ld: usize, d: usize, epsilon: f64) -> Result<(), usize> {
     for c in 0..d {
         let mut v = panel[c * ld + c];
@@ -526,7 +572,25 @@ fn dense_llt(panel: &mut [f64], ld: usize, d: usize, epsilon: f64) -> Result<(),
     Ok(())
 }
 
+/// [`dense_llt`] for `d = D`, unrolled (the same operations in the same order).
+#[inline(always)]
+fn dense_llt_fixed<const D: usize>(
+    panel: &mut [f64],
+    ld: usize,
+    epsilon: f64,
+) -> Result<(), usize> {
+    dense_llt(panel, ld, D, epsilon)
+}
+
+/// [`solve_lower_transpose_right`] for `d = D`, unrolled (the same operations in the same
+/// order).
+#[inline(always)]
+fn solve_lower_transpose_right_fixed<const D: usize>(panel: &mut [f64], ld: usize) {
+    solve_lower_transpose_right(panel, ld, D)
+}
+
 /// `B ← B L⁻ᵀ` for the rows `d..ld` of the panel, `L` its factored leading `d × d` block.
+#[inline]
 fn solve_lower_transpose_right(panel: &mut [f64], ld: usize, d: usize) {
     // Column c of X: X_c = (B_c − Σ_{k<c} X_k L_ck) / L_cc.
     for c in 0..d {
