@@ -26,6 +26,15 @@ use super::{Analysis, InitError};
 use crate::se2::SE2;
 use crate::slam2d::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2};
 
+/// What a vertex is, for the 2D initialization: a pose or a landmark (with its index in its
+/// type's store), or another type (reached through no 2D edge).
+#[derive(Clone, Copy, Debug)]
+enum Kind {
+    Pose(usize),
+    Point(usize),
+    Other,
+}
+
 /// Rotation-first global initialization of every 2D pose and landmark reached from the fixed
 /// poses (see the module docs). Returns the number of vertices whose estimate was set.
 ///
@@ -62,9 +71,22 @@ pub(crate) fn global_2d_ordered(
     };
     let t = tree(graph, families);
     let n = graph.num_vertices();
-    let known_vertex = |graph: &Graph, v: usize| {
-        t.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range"))
-    };
+    // Each vertex's type and place in its store, looked up once: a typed lookup hashes the
+    // type, and the loops below would do it several times per vertex (4 % of the start).
+    // The k-th vertex of a type in insertion order is the k-th of its store.
+    let mut kind = vec![Kind::Other; n];
+    for (k, id) in graph.vertex_ids_of::<VertexSE2>().iter().enumerate() {
+        kind[id.index()] = Kind::Pose(k);
+    }
+    for (k, id) in graph.vertex_ids_of::<VertexPointXY>().iter().enumerate() {
+        kind[id.index()] = Kind::Point(k);
+    }
+    let known: Vec<bool> = (0..n)
+        .map(|v| t.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range")))
+        .collect();
+    let poses = graph.vertices_of::<VertexSE2>();
+    let points = graph.vertices_of::<VertexPointXY>();
+    let edges = graph.edges_of::<EdgeSE2, 3, 6>();
 
     // 1. Orientations: unwrapped tree angles, regularized edges, one linear solve.
     let mut unwrapped = vec![0.0; n];
@@ -72,29 +94,25 @@ pub(crate) fn global_2d_ordered(
         match t.parent[v] {
             Some(l) if !t.is_root[v] => {
                 if let LinkKind::Se2 { edge, forward } = l.kind {
-                    let dtheta = graph.edges_of::<EdgeSE2, 3, 6>()[edge].measurement.theta;
+                    let dtheta = edges[edge].measurement.theta;
                     unwrapped[v] = unwrapped[l.from] + if forward { dtheta } else { -dtheta };
                 }
             }
             _ => {
-                if let Some(p) = graph.typed::<VertexSE2>(graph.any_vertex(v).expect("in range")) {
-                    unwrapped[v] = graph.vertex(p).0.theta;
+                if let Kind::Pose(k) = kind[v] {
+                    unwrapped[v] = poses[k].0.theta;
                 }
             }
         }
     }
-    let is_pose = |graph: &Graph, v: usize| {
-        graph.is_type::<VertexSE2>(graph.any_vertex(v).expect("in range"))
-    };
     let mut angle_known: Vec<Option<Vector1<f64>>> = vec![Some(Vector1::zeros()); n];
     for &v in &t.order {
-        if is_pose(graph, v) && !known_vertex(graph, v) {
+        if matches!(kind[v], Kind::Pose(_)) && !known[v] {
             angle_known[v] = None;
         } else {
             angle_known[v] = Some(Vector1::new(unwrapped[v]));
         }
     }
-    let edges = graph.edges_of::<EdgeSE2, 3, 6>();
     let mut relations = Vec::with_capacity(edges.len());
     for e in edges {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
@@ -126,38 +144,41 @@ pub(crate) fn global_2d_ordered(
         .map(|x| x[0])
         .collect();
 
-    // 2. Positions given the orientations.
-    let rotation = |v: usize| SE2::new(0.0, 0.0, theta[v]).rotation();
+    // 2. Positions given the orientations. Each pose's rotation is computed once (of the
+    // normalized angle, as the pose will hold it), not once per edge it starts.
+    let rotation: Vec<Matrix2<f64>> = theta
+        .iter()
+        .map(|&a| SE2::new(0.0, 0.0, a).rotation())
+        .collect();
     let mut pos_known: Vec<Option<Vector2<f64>>> = vec![Some(Vector2::zeros()); n];
     for &v in &t.order {
-        let any = graph.any_vertex(v).expect("in range");
-        if !known_vertex(graph, v) {
-            pos_known[v] = None;
-        } else if let Some(p) = graph.typed::<VertexSE2>(any) {
-            pos_known[v] = Some(graph.vertex(p).0.t);
-        } else if let Some(p) = graph.typed::<VertexPointXY>(any) {
-            pos_known[v] = Some(graph.vertex(p).0);
-        }
+        pos_known[v] = match (known[v], kind[v]) {
+            (false, _) => None,
+            (true, Kind::Pose(k)) => Some(poses[k].0.t),
+            (true, Kind::Point(k)) => Some(points[k].0),
+            (true, Kind::Other) => Some(Vector2::zeros()),
+        };
     }
-    let mut relations = Vec::new();
-    for e in graph.edges_of::<EdgeSE2, 3, 6>() {
+    let landmarks = graph.edges_of::<EdgeSE2PointXY, 2, 5>();
+    let mut relations = Vec::with_capacity(edges.len() + landmarks.len());
+    for e in edges {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation(i) * e.measurement.rotation();
+            let r = rotation[i] * e.measurement.rotation();
             let omega: Matrix2<f64> = e.information.fixed_view::<2, 2>(0, 0).into_owned();
             relations.push(Relation {
                 i,
                 j,
                 a: Matrix2::identity(),
-                c: rotation(i) * e.measurement.t,
+                c: rotation[i] * e.measurement.t,
                 w: r * omega * r.transpose(),
             });
         }
     }
-    for e in graph.edges_of::<EdgeSE2PointXY, 2, 5>() {
+    for e in landmarks {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation(i);
+            let r = rotation[i];
             relations.push(Relation {
                 i,
                 j,
@@ -170,18 +191,20 @@ pub(crate) fn global_2d_ordered(
     // Vertices outside the tree take no part: they are "known" and in no relation.
     let positions = solve(&pos_known, &relations, &mut prepared)?;
 
-    let mut set = 0;
-    for &v in &t.order {
-        if known_vertex(graph, v) {
-            continue;
+    // One pass per store (each borrowed mutably once).
+    let unknown = || t.order.iter().copied().filter(|&v| !known[v]);
+    let pose_store = graph.vertices_of_mut::<VertexSE2>();
+    for v in unknown() {
+        if let Kind::Pose(k) = kind[v] {
+            pose_store[k] = VertexSE2(SE2::new(positions[v].x, positions[v].y, theta[v]));
         }
-        let any = graph.any_vertex(v).expect("in range");
-        if let Some(p) = graph.typed::<VertexSE2>(any) {
-            *graph.vertex_mut(p) = VertexSE2(SE2::new(positions[v].x, positions[v].y, theta[v]));
-        } else if let Some(p) = graph.typed::<VertexPointXY>(any) {
-            *graph.vertex_mut(p) = VertexPointXY(positions[v]);
-        }
-        set += 1;
     }
+    let point_store = graph.vertices_of_mut::<VertexPointXY>();
+    for v in unknown() {
+        if let Kind::Point(k) = kind[v] {
+            point_store[k] = VertexPointXY(positions[v]);
+        }
+    }
+    let set = unknown().count();
     Ok(set)
 }

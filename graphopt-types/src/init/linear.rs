@@ -60,7 +60,8 @@ struct Prepared {
     block: Vec<usize>,
     pattern: BlockPattern,
     solver: SparseCholesky,
-    /// The related pairs of unknowns, in their first numbering, and the AMD order of them.
+    /// The related pairs of unknowns, in their first numbering, and the AMD order of them
+    /// (both empty on the optimizer's block graph, [`Prepared::on_analysis`]).
     pairs: Vec<(usize, usize)>,
     order: Vec<usize>,
 }
@@ -78,6 +79,11 @@ impl Prepared {
         rank: Option<&[u32]>,
         symbolic: Option<&Arc<BlockSymbolic>>,
     ) -> Result<Self, InitError> {
+        if let (Some(rank), Some(symbolic)) = (rank, symbolic) {
+            if let Some(p) = Self::on_analysis(&unknown, relations, rank, symbolic)? {
+                return Ok(Self { unknown, ..p });
+            }
+        }
         let mut first = vec![usize::MAX; unknown.len()];
         let mut nb = 0;
         for (v, &u) in unknown.iter().enumerate() {
@@ -113,7 +119,9 @@ impl Prepared {
             Some(by_rank.into_iter().map(|(_, b)| b).collect())
         });
         let order = match (previous, ranked) {
-            (Some(p), _) if p.unknown == unknown && p.pairs == pairs => p.order,
+            (Some(p), _) if !p.order.is_empty() && p.unknown == unknown && p.pairs == pairs => {
+                p.order
+            }
             (_, Some(order)) => order,
             _ => amd_order(&BlockPattern::from_block_adjacency(
                 vec![1; nb],
@@ -146,6 +154,75 @@ impl Prepared {
             pairs,
             order,
         })
+    }
+}
+
+impl Prepared {
+    /// The preparation on the optimizer's block graph, when the unknowns are exactly the
+    /// vertices `rank` ranks (its blocks, numbered as it numbers them) and every relation
+    /// between two of them is a block of its pattern (`symbolic`'s): the pattern is then
+    /// expanded from the optimizer's block pattern as it is, without collecting, sorting and
+    /// deduplicating the relations' pairs, and the factor laid out on its symbolic factor.
+    /// Blocks of the pattern no relation fills (an edge left out here) hold zeros, which the
+    /// factorization carries exactly. `None` when the unknowns or the pairs differ (then the
+    /// unknowns are numbered and their pattern built from the relations, [`Prepared::new`]).
+    /// The returned `unknown` is empty: the caller moves its own in.
+    fn on_analysis<const N: usize, const K: usize>(
+        unknown: &[bool],
+        relations: &[Relation<N, K>],
+        rank: &[u32],
+        symbolic: &Arc<BlockSymbolic>,
+    ) -> Result<Option<Self>, InitError> {
+        let (col_ptr, row_idx) = symbolic.block_pattern();
+        let nb = col_ptr.len() - 1;
+        if rank.len() != unknown.len() {
+            return Ok(None);
+        }
+        let mut block = vec![usize::MAX; unknown.len()];
+        let mut seen = vec![false; nb];
+        let mut count = 0;
+        for (v, (&u, &r)) in unknown.iter().zip(rank).enumerate() {
+            match (u, r as usize) {
+                (false, _) if r == u32::MAX => {}
+                (true, r) if r < nb && !seen[r] => {
+                    seen[r] = true;
+                    block[v] = r;
+                    count += 1;
+                }
+                _ => return Ok(None),
+            }
+        }
+        if count != nb {
+            return Ok(None);
+        }
+        let in_pattern = |a: usize, b: usize| {
+            let (i, j) = (a.min(b), a.max(b));
+            row_idx[col_ptr[j]..col_ptr[j + 1]]
+                .binary_search(&i)
+                .is_ok()
+        };
+        let related = relations.iter().all(|r| {
+            let (bi, bj) = (block[r.i], block[r.j]);
+            bi == usize::MAX || bj == usize::MAX || in_pattern(bi, bj)
+        });
+        if !related {
+            return Ok(None);
+        }
+        let mut pattern =
+            BlockPattern::from_block_pattern(vec![N; nb], col_ptr.to_vec(), row_idx.to_vec())?;
+        pattern.ordered = true;
+        pattern.orderings_tried = 1;
+        let mut solver = SparseCholesky::default();
+        solver.analyze_sharing(&pattern, symbolic)?;
+        Ok(Some(Self {
+            unknown: Vec::new(),
+            dim: N,
+            block,
+            pattern,
+            solver,
+            pairs: Vec::new(),
+            order: Vec::new(),
+        }))
     }
 }
 
@@ -240,9 +317,17 @@ fn add_block<const N: usize>(
     bj: usize,
     m: &SMatrix<f64, N, N>,
 ) {
-    let base = pattern
-        .block_base(bi, bj)
-        .expect("relation block in the pattern");
+    // Every block is N × N: block (bi, bj) starts N rows per block above it in its columns,
+    // and the diagonal block is the column's last.
+    let (c0, c1) = (pattern.block_col_ptr[bj], pattern.block_col_ptr[bj + 1]);
+    let above = if bi == bj {
+        c1 - c0 - 1
+    } else {
+        pattern.block_row_idx[c0..c1]
+            .binary_search(&bi)
+            .expect("relation block in the pattern")
+    };
+    let base = N * above;
     let col0 = pattern.block_start[bj];
     for c in 0..N {
         let start = pattern.col_ptr[col0 + c] + base;
