@@ -447,8 +447,14 @@ impl BlockFactor {
                 }
             }
             x[s..s + D].copy_from_slice(&v);
-            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
-                let (si, ri) = (self.start[self.sym.rows[p]], self.row_in_panel[p]);
+            // Every block is D × D: block row i starts at D i, and a block's row in its
+            // panel is D times its place in the column (no lookups).
+            let c0 = self.sym.col_ptr[j];
+            for (k, &i) in self.sym.rows[c0 + 1..self.sym.col_ptr[j + 1]]
+                .iter()
+                .enumerate()
+            {
+                let (si, ri) = (D * i, D * (k + 1));
                 let xi = &mut x[si..si + D];
                 for (c, &vc) in v.iter().enumerate() {
                     let col = &panel[c * rj + ri..][..D];
@@ -463,8 +469,12 @@ impl BlockFactor {
             let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
             let mut v = [0.0; D];
             v.copy_from_slice(&x[s..s + D]);
-            for p in self.sym.col_ptr[j] + 1..self.sym.col_ptr[j + 1] {
-                let (si, ri) = (self.start[self.sym.rows[p]], self.row_in_panel[p]);
+            let c0 = self.sym.col_ptr[j];
+            for (k, &i) in self.sym.rows[c0 + 1..self.sym.col_ptr[j + 1]]
+                .iter()
+                .enumerate()
+            {
+                let (si, ri) = (D * i, D * (k + 1));
                 let xi = &x[si..si + D];
                 for (c, vc) in v.iter_mut().enumerate() {
                     let col = &panel[c * rj + ri..][..D];

@@ -86,7 +86,16 @@ fn push_both_ways(
 
 /// The links of every edge of the chosen families (both directions for pose-pose edges).
 pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
-    let mut out = Vec::new();
+    let mut capacity = 0;
+    if families.planar {
+        capacity += 2 * graph.edges_of::<EdgeSE2, 3, 6>().len()
+            + graph.edges_of::<EdgeSE2PointXY, 2, 5>().len();
+    }
+    if families.spatial {
+        capacity += 2 * graph.edges_of::<EdgeSE3, 6, 12>().len()
+            + graph.edges_of::<EdgeSE3PointXYZ, 3, 9>().len();
+    }
+    let mut out = Vec::with_capacity(capacity);
     if families.planar {
         for (k, e) in graph.edges_of::<EdgeSE2, 3, 6>().iter().enumerate() {
             if let Some(c) = cost(e.information.trace()) {
@@ -177,16 +186,27 @@ impl Ord for Item {
 
 /// Dijkstra's shortest-path tree over `links` from `roots`, on `n` vertices.
 pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> Tree {
-    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+    // The links leaving each vertex, in their order, compressed (one allocation where a
+    // vector per vertex cost an allocation each and their growth).
+    let mut first = vec![0usize; n + 1];
+    for l in links {
+        first[l.from + 1] += 1;
+    }
+    for v in 0..n {
+        first[v + 1] += first[v];
+    }
+    let mut fill = first.clone();
+    let mut out = vec![0usize; links.len()];
     for (k, l) in links.iter().enumerate() {
-        adj[l.from].push(k);
+        out[fill[l.from]] = k;
+        fill[l.from] += 1;
     }
     let mut dist = vec![f64::INFINITY; n];
     let mut parent: Vec<Option<Link>> = vec![None; n];
     let mut reached = vec![false; n];
     let mut is_root = vec![false; n];
-    let mut order = Vec::new();
-    let mut heap = BinaryHeap::new();
+    let mut order = Vec::with_capacity(n);
+    let mut heap = BinaryHeap::with_capacity(n);
     for &r in roots {
         dist[r] = 0.0;
         is_root[r] = true;
@@ -198,7 +218,7 @@ pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> T
         }
         reached[v] = true;
         order.push(v);
-        for &k in &adj[v] {
+        for &k in &out[first[v]..first[v + 1]] {
             let l = links[k];
             let nd = d + l.cost;
             if !reached[l.to] && nd < dist[l.to] {
