@@ -558,7 +558,7 @@ fn load_block<const D: usize>(panel: &[f64], ld: usize, row0: usize) -> [[f64; D
 
 /// In-place Cholesky of the leading `d × d` block of a column-major panel with `ld` rows
 /// (lower triangle). Returns the local column of a pivot at or below `epsilon` (or NaN).
-#[inline]
+#[inline(always)]
 fn dense_llt(panel: &mut [f64], ld: usize, d: usize, epsilon: f64) -> Result<(), usize> {
     for c in 0..d {
         let mut v = panel[c * ld + c];
@@ -600,7 +600,7 @@ fn solve_lower_transpose_right_fixed<const D: usize>(panel: &mut [f64], ld: usiz
 }
 
 /// `B ← B L⁻ᵀ` for the rows `d..ld` of the panel, `L` its factored leading `d × d` block.
-#[inline]
+#[inline(always)]
 fn solve_lower_transpose_right(panel: &mut [f64], ld: usize, d: usize) {
     // Column c of X: X_c = (B_c − Σ_{k<c} X_k L_ck) / L_cc.
     for c in 0..d {

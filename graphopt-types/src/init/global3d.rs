@@ -135,28 +135,36 @@ fn global_3d_impl(
             !t.reached[v] || t.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range"))
         })
         .collect();
-    let pose = |graph: &Graph, v: usize| {
-        graph
-            .typed::<VertexSE3>(graph.any_vertex(v).expect("in range"))
-            .map(|p| graph.vertex(p).0)
-    };
+    // Each vertex's type and place in its store, looked up once: a typed lookup and a read
+    // through a handle each hash the type, and the loops below would do so several times per
+    // vertex. The k-th vertex of a type in insertion order is the k-th of its store.
+    let mut pose_of = vec![None; n];
+    for (k, id) in graph.vertex_ids_of::<VertexSE3>().iter().enumerate() {
+        pose_of[id.index()] = Some(k);
+    }
+    let mut point_of = vec![None; n];
+    for (k, id) in graph.vertex_ids_of::<VertexPointXYZ>().iter().enumerate() {
+        point_of[id.index()] = Some(k);
+    }
 
     // 1. Relaxed rotations, then projection to SO(3).
     // The unknown of pose v is Rᵥᵀ: its columns are the rows of Rᵥ, and `Rⱼ = Rᵢ R_z` reads
     // `Rⱼᵀ = R_zᵀ Rᵢᵀ`, three right-hand sides sharing one 3×3-block system.
+    let poses = graph.vertices_of::<VertexSE3>();
     let rot_known: Vec<Option<Matrix3<f64>>> = (0..n)
-        .map(|v| match (known[v], pose(graph, v)) {
+        .map(|v| match (known[v], pose_of[v].map(|k| poses[k].0)) {
             (false, Some(_)) => None,
             (_, Some(x)) => Some(x.rotation_matrix().transpose()),
             (_, None) => Some(Matrix3::zeros()),
         })
         .collect();
     let offset = graph.edge_offset_of::<EdgeSE3, 6, 12>().unwrap_or(0);
-    let mut relations = Vec::new();
+    let edges = graph.edges_of::<EdgeSE3, 6, 12>();
+    let mut relations = Vec::with_capacity(edges.len());
     // Per relation: the edge's index (order of `edge_vertex_lists`) and its isotropic weight.
-    let mut of_edge = Vec::new();
-    let mut base = Vec::new();
-    for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
+    let mut of_edge = Vec::with_capacity(edges.len());
+    let mut base = Vec::with_capacity(edges.len());
+    for (k, e) in edges.iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if !(t.reached[i] && t.reached[j]) {
             continue;
@@ -179,8 +187,9 @@ fn global_3d_impl(
     }
     let mut prepared = Preparation::new(analysis);
     let rotations = |graph: &Graph, relaxed: &[Matrix3<f64>]| -> Vec<Matrix3<f64>> {
+        let poses = graph.vertices_of::<VertexSE3>();
         (0..n)
-            .map(|v| match (known[v], pose(graph, v)) {
+            .map(|v| match (known[v], pose_of[v].map(|k| poses[k].0)) {
                 (true, Some(x)) => x.rotation_matrix(),
                 (false, Some(_)) => project(&relaxed[v].transpose()),
                 _ => Matrix3::identity(),
@@ -240,21 +249,22 @@ fn global_3d_impl(
     }
 
     // 2. Translations (and landmarks) given the rotations.
+    let points = graph.vertices_of::<VertexPointXYZ>();
     let pos_known: Vec<Option<Vector3<f64>>> = (0..n)
         .map(|v| {
             if !known[v] {
                 return None;
             }
-            let any = graph.any_vertex(v).expect("in range");
-            Some(match (pose(graph, v), graph.typed::<VertexPointXYZ>(any)) {
-                (Some(x), _) => x.translation(),
-                (None, Some(p)) => graph.vertex(p).0,
+            Some(match (pose_of[v], point_of[v]) {
+                (Some(k), _) => poses[k].0.translation(),
+                (None, Some(k)) => points[k].0,
                 (None, None) => Vector3::zeros(),
             })
         })
         .collect();
-    let mut relations = Vec::new();
-    for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
+    let landmarks = graph.edges_of::<EdgeSE3PointXYZ, 3, 9>();
+    let mut relations = Vec::with_capacity(edges.len() + landmarks.len());
+    for (k, e) in edges.iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
             let r = rotation[i] * e.measurement.rotation_matrix();
@@ -268,7 +278,7 @@ fn global_3d_impl(
             });
         }
     }
-    for e in graph.edges_of::<EdgeSE3PointXYZ, 3, 9>() {
+    for e in landmarks {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
             let r = rotation[i] * e.offset.rotation_matrix();
@@ -283,22 +293,25 @@ fn global_3d_impl(
     }
     let positions = solve(&pos_known, &relations, &mut prepared)?;
 
-    let mut set = 0;
-    for v in 0..n {
-        if known[v] {
-            continue;
-        }
-        let any = graph.any_vertex(v).expect("in range");
-        if let Some(p) = graph.typed::<VertexSE3>(any) {
+    // One pass per store (each borrowed mutably once).
+    let pose_store = graph.vertices_of_mut::<VertexSE3>();
+    for v in (0..n).filter(|&v| !known[v]) {
+        if let Some(k) = pose_of[v] {
             let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
                 rotation[v],
             ));
-            *graph.vertex_mut(p) = VertexSE3(SE3::new(positions[v], q));
-        } else if let Some(p) = graph.typed::<VertexPointXYZ>(any) {
-            *graph.vertex_mut(p) = VertexPointXYZ(positions[v]);
+            pose_store[k] = VertexSE3(SE3::new(positions[v], q));
         }
-        set += 1;
     }
+    let point_store = graph.vertices_of_mut::<VertexPointXYZ>();
+    for v in (0..n).filter(|&v| !known[v]) {
+        if pose_of[v].is_none() {
+            if let Some(k) = point_of[v] {
+                point_store[k] = VertexPointXYZ(positions[v]);
+            }
+        }
+    }
+    let set = (0..n).filter(|&v| !known[v]).count();
     Ok(RobustStart {
         vertices_set: set,
         weights,
