@@ -20,7 +20,7 @@ use std::f64::consts::PI;
 use graphopt_core::Graph;
 use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
 
-use super::linear::{solve, Preparation, Relation};
+use super::linear::{solve, solve_positions, PositionRelation, Preparation, Relation};
 use super::spanning_tree::{tree, Families, LinkKind};
 use super::{Analysis, InitError};
 use crate::se2::SE2;
@@ -164,32 +164,31 @@ pub(crate) fn global_2d_ordered(
     for e in edges {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation[i] * e.measurement.rotation();
-            let omega: Matrix2<f64> = e.information.fixed_view::<2, 2>(0, 0).into_owned();
-            relations.push(Relation {
+            relations.push(PositionRelation {
                 i,
                 j,
-                a: Matrix2::identity(),
                 c: rotation[i] * e.measurement.t,
-                w: r * omega * r.transpose(),
+                r: rotation[i] * e.measurement.rotation(),
+                omega: e.information.fixed_view::<2, 2>(0, 0).into_owned(),
+                scale: 1.0,
             });
         }
     }
     for e in landmarks {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation[i];
-            relations.push(Relation {
+            relations.push(PositionRelation {
                 i,
                 j,
-                a: Matrix2::identity(),
-                c: r * e.measurement,
-                w: r * e.information * r.transpose(),
+                c: rotation[i] * e.measurement,
+                r: rotation[i],
+                omega: e.information,
+                scale: 1.0,
             });
         }
     }
     // Vertices outside the tree take no part: they are "known" and in no relation.
-    let positions = solve(&pos_known, &relations, &mut prepared)?;
+    let positions = solve_positions(&pos_known, &relations, &mut prepared)?;
 
     // One pass per store (each borrowed mutably once).
     let unknown = || t.order.iter().copied().filter(|&v| !known[v]);

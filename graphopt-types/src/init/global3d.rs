@@ -26,7 +26,7 @@ use graphopt_core::gnc::{
 use graphopt_core::Graph;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::linear::{solve, Preparation, Relation};
+use super::linear::{solve, solve_positions, PositionRelation, Preparation, Relation};
 use super::spanning_tree::{tree, Families};
 use super::{Analysis, InitError};
 use crate::se3::SE3;
@@ -267,31 +267,30 @@ fn global_3d_impl(
     for (k, e) in edges.iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation[i] * e.measurement.rotation_matrix();
-            let omega: Matrix3<f64> = e.information.fixed_view::<3, 3>(0, 0).into_owned();
-            relations.push(Relation {
+            relations.push(PositionRelation {
                 i,
                 j,
-                a: Matrix3::identity(),
                 c: rotation[i] * e.measurement.translation(),
-                w: r * omega * r.transpose() * weights[offset + k],
+                r: rotation[i] * e.measurement.rotation_matrix(),
+                omega: e.information.fixed_view::<3, 3>(0, 0).into_owned(),
+                scale: weights[offset + k],
             });
         }
     }
     for e in landmarks {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if t.reached[i] && t.reached[j] {
-            let r = rotation[i] * e.offset.rotation_matrix();
-            relations.push(Relation {
+            relations.push(PositionRelation {
                 i,
                 j,
-                a: Matrix3::identity(),
                 c: rotation[i] * e.offset.transform(&e.measurement),
-                w: r * e.information * r.transpose(),
+                r: rotation[i] * e.offset.rotation_matrix(),
+                omega: e.information,
+                scale: 1.0,
             });
         }
     }
-    let positions = solve(&pos_known, &relations, &mut prepared)?;
+    let positions = solve_positions(&pos_known, &relations, &mut prepared)?;
 
     // One pass per store (each borrowed mutably once).
     let pose_store = graph.vertices_of_mut::<VertexSE3>();

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use graphopt_core::solver::ordering::amd_order;
 use graphopt_core::solver::BlockSymbolic;
 use graphopt_core::{BlockPattern, LinearSolver, SparseCholesky};
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
 use super::{Analysis, InitError};
 
@@ -64,6 +64,8 @@ struct Prepared {
     /// (both empty on the optimizer's block graph, [`Prepared::on_analysis`]).
     pairs: Vec<(usize, usize)>,
     order: Vec<usize>,
+    /// The values `solver` holds the factorization of (empty before the first).
+    factored: Vec<f64>,
 }
 
 impl Prepared {
@@ -153,6 +155,7 @@ impl Prepared {
             solver,
             pairs,
             order,
+            factored: Vec::new(),
         })
     }
 }
@@ -222,6 +225,7 @@ impl Prepared {
             solver,
             pairs: Vec::new(),
             order: Vec::new(),
+            factored: Vec::new(),
         }))
     }
 }
@@ -296,9 +300,22 @@ pub(crate) fn solve<const N: usize, const K: usize>(
             }
         }
     }
-    p.solver.factor(pattern, &values)?;
+    // A matrix that is a multiple of the one factored last (the 2D start's position system,
+    // isotropic, after its angle system: often the same weights) needs no factorization:
+    // `c H x = b` is `H (c x) = b`.
+    let scale = match proportion(&p.factored, &values) {
+        Some(c) => 1.0 / c,
+        None => {
+            p.solver.factor(pattern, &values)?;
+            p.factored = values;
+            1.0
+        }
+    };
     for col in rhs.chunks_mut(dim) {
         p.solver.solve(col)?;
+        if scale != 1.0 {
+            col.iter_mut().for_each(|x| *x *= scale);
+        }
     }
     for (v, &b) in block.iter().enumerate() {
         if b != usize::MAX {
@@ -306,6 +323,92 @@ pub(crate) fn solve<const N: usize, const K: usize>(
         }
     }
     Ok(out)
+}
+
+/// `c > 0` such that `values = c · factored` to rounding (each entry within `1e-12` of its
+/// size), if there is one.
+fn proportion(factored: &[f64], values: &[f64]) -> Option<f64> {
+    if factored.len() != values.len() {
+        return None;
+    }
+    let (k, &f) = factored.iter().enumerate().find(|(_, f)| **f != 0.0)?;
+    let c = values[k] / f;
+    if !(c.is_finite() && c > 0.0) {
+        return None;
+    }
+    factored
+        .iter()
+        .zip(values)
+        .all(|(&f, &v)| (v - c * f).abs() <= 1e-12 * v.abs().max((c * f).abs()))
+        .then_some(c)
+}
+
+/// `s` if `m = s I` exactly (`s ≥ 0`, finite).
+fn isotropic<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<f64> {
+    let s = m[(0, 0)];
+    let diagonal = (0..N).all(|r| (0..N).all(|c| m[(r, c)] == if r == c { s } else { 0.0 }));
+    (diagonal && s.is_finite() && s >= 0.0).then_some(s)
+}
+
+/// A relation of positions `x_j − x_i − c ≈ 0` weighted by `scale · R Ω Rᵀ` (a measurement
+/// in a frame rotated by `R`, with information `Ω`): the second stage of the global starts.
+pub(crate) struct PositionRelation<const N: usize> {
+    pub i: usize,
+    pub j: usize,
+    pub c: SVector<f64, N>,
+    pub r: SMatrix<f64, N, N>,
+    pub omega: SMatrix<f64, N, N>,
+    pub scale: f64,
+}
+
+/// Solves the position relations (as [`solve`]). When every `Ω` is isotropic (`s I`, as in
+/// most simulated and benchmark files) the weight is `scale · s I` whatever the rotation, the
+/// `N` coordinates decouple, and they are `N` right-hand sides of one scalar system: a 1×1-block
+/// factorization (on M3500 the very one of the angles, [`proportion`]) instead of an
+/// `N×N`-block one.
+pub(crate) fn solve_positions<const N: usize>(
+    known: &[Option<SVector<f64, N>>],
+    relations: &[PositionRelation<N>],
+    preparation: &mut Preparation<'_>,
+) -> Result<Vec<SVector<f64, N>>, InitError> {
+    let weights: Option<Vec<f64>> = relations
+        .iter()
+        .map(|r| isotropic(&r.omega).map(|s| s * r.scale))
+        .collect();
+    match weights {
+        Some(weights) => {
+            let known: Vec<Option<SMatrix<f64, 1, N>>> =
+                known.iter().map(|k| k.map(|x| x.transpose())).collect();
+            let relations: Vec<Relation<1, N>> = relations
+                .iter()
+                .zip(weights)
+                .map(|(r, w)| Relation {
+                    i: r.i,
+                    j: r.j,
+                    a: SMatrix::identity(),
+                    c: r.c.transpose(),
+                    w: SMatrix::from_element(w),
+                })
+                .collect();
+            Ok(solve(&known, &relations, preparation)?
+                .iter()
+                .map(|x| x.transpose())
+                .collect())
+        }
+        None => {
+            let relations: Vec<Relation<N, 1>> = relations
+                .iter()
+                .map(|r| Relation {
+                    i: r.i,
+                    j: r.j,
+                    a: SMatrix::identity(),
+                    c: r.c,
+                    w: r.r * r.omega * r.r.transpose() * r.scale,
+                })
+                .collect();
+            solve(known, &relations, preparation)
+        }
+    }
 }
 
 /// Adds `m` to block `(bi, bj)` of the upper triangle (`bi ≤ bj`; on the diagonal only the
@@ -335,5 +438,116 @@ fn add_block<const N: usize>(
         for r in 0..rows {
             values[start + r] += m[(r, c)];
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Rotation2, Vector2};
+
+    /// A ring of six nodes with two chords, node 0 known: position relations with isotropic
+    /// information of different sizes, measurements in frames rotated by different angles.
+    fn ring(scale_of: impl Fn(usize) -> f64) -> Vec<PositionRelation<2>> {
+        let pairs = [
+            (0, 1),
+            (1, 2),
+            (2, 3),
+            (3, 4),
+            (4, 5),
+            (5, 0),
+            (1, 4),
+            (2, 5),
+        ];
+        pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(i, j))| PositionRelation {
+                i,
+                j,
+                c: Vector2::new(1.0 + 0.1 * k as f64, -0.3 * k as f64),
+                r: *Rotation2::new(0.7 * k as f64).matrix(),
+                omega: Matrix2::identity() * (1.0 + k as f64),
+                scale: scale_of(k),
+            })
+            .collect()
+    }
+
+    fn known() -> Vec<Option<Vector2<f64>>> {
+        let mut known = vec![None; 6];
+        known[0] = Some(Vector2::new(0.5, -1.0));
+        known
+    }
+
+    /// The general `N × N`-block solve of the same relations.
+    fn general(relations: &[PositionRelation<2>]) -> Vec<Vector2<f64>> {
+        let relations: Vec<Relation<2, 1>> = relations
+            .iter()
+            .map(|r| Relation {
+                i: r.i,
+                j: r.j,
+                a: SMatrix::identity(),
+                c: r.c,
+                w: r.r * r.omega * r.r.transpose() * r.scale,
+            })
+            .collect();
+        solve(&known(), &relations, &mut Preparation::new(None)).unwrap()
+    }
+
+    fn assert_close(a: &[Vector2<f64>], b: &[Vector2<f64>]) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).norm() <= 1e-10 * (1.0 + y.norm()), "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn isotropic_positions_solve_as_scalar_systems_with_the_general_answer() {
+        let relations = ring(|k| if k == 3 { 0.0 } else { 1.0 });
+        let scalar = solve_positions(&known(), &relations, &mut Preparation::new(None)).unwrap();
+        assert_close(&scalar, &general(&relations));
+        assert_eq!(
+            scalar[0],
+            Vector2::new(0.5, -1.0),
+            "known nodes keep their value"
+        );
+    }
+
+    #[test]
+    fn anisotropic_information_takes_the_general_solve() {
+        let mut relations = ring(|_| 1.0);
+        relations[2].omega[(1, 1)] = 7.0;
+        relations[4].omega[(0, 1)] = 0.5;
+        relations[4].omega[(1, 0)] = 0.5;
+        assert!(isotropic(&relations[2].omega).is_none());
+        let x = solve_positions(&known(), &relations, &mut Preparation::new(None)).unwrap();
+        assert_close(&x, &general(&relations));
+    }
+
+    #[test]
+    fn a_multiple_of_the_factored_matrix_reuses_its_factorization() {
+        let mut preparation = Preparation::new(None);
+        let first = ring(|_| 1.0);
+        solve_positions(&known(), &first, &mut preparation).unwrap();
+        let factored = preparation.prepared.as_ref().unwrap().factored.clone();
+        // Three times the weights: the same factorization, the solution of the new system.
+        let second = ring(|_| 3.0);
+        let x = solve_positions(&known(), &second, &mut preparation).unwrap();
+        assert_eq!(preparation.prepared.as_ref().unwrap().factored, factored);
+        assert_close(&x, &general(&second));
+        // Weights not proportional: factored anew.
+        let third = ring(|k| 1.0 + k as f64);
+        let x = solve_positions(&known(), &third, &mut preparation).unwrap();
+        assert_ne!(preparation.prepared.as_ref().unwrap().factored, factored);
+        assert_close(&x, &general(&third));
+    }
+
+    #[test]
+    fn proportion_is_exact_to_rounding_only() {
+        let a = [1.0, 0.0, -2.0, 4.0];
+        assert_eq!(proportion(&a, &[2.0, 0.0, -4.0, 8.0]), Some(2.0));
+        assert_eq!(proportion(&a, &[2.0, 0.0, -4.0, 8.000001]), None);
+        assert_eq!(proportion(&a, &[2.0, 1e-300, -4.0, 8.0]), None);
+        assert_eq!(proportion(&a, &[-1.0, 0.0, 2.0, -4.0]), None, "negative");
+        assert_eq!(proportion(&[], &[]), None, "nothing factored");
     }
 }
