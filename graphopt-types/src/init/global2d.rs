@@ -94,8 +94,9 @@ pub(crate) fn global_2d_ordered(
         match t.parent[v] {
             Some(l) if !t.is_root[v] => {
                 if let LinkKind::Se2 { edge, forward } = l.kind {
-                    let dtheta = edges[edge].measurement.theta;
-                    unwrapped[v] = unwrapped[l.from] + if forward { dtheta } else { -dtheta };
+                    let dtheta = edges[edge as usize].measurement.theta;
+                    unwrapped[v] =
+                        unwrapped[l.from as usize] + if forward { dtheta } else { -dtheta };
                 }
             }
             _ => {
@@ -160,35 +161,41 @@ pub(crate) fn global_2d_ordered(
         };
     }
     let landmarks = graph.edges_of::<EdgeSE2PointXY, 2, 5>();
-    let mut relations = Vec::with_capacity(edges.len() + landmarks.len());
-    for e in edges {
-        let (i, j) = (e.ids.0.index(), e.ids.1.index());
-        if t.reached[i] && t.reached[j] {
-            relations.push(PositionRelation {
-                i,
-                j,
-                c: rotation[i] * e.measurement.t,
-                r: rotation[i] * e.measurement.rotation(),
-                omega: e.information.fixed_view::<2, 2>(0, 0).into_owned(),
-                scale: 1.0,
-            });
+    let relations = |sink: &mut dyn FnMut(PositionRelation<2>)| {
+        for e in edges {
+            let (i, j) = (e.ids.0.index(), e.ids.1.index());
+            if t.reached[i] && t.reached[j] {
+                sink(PositionRelation {
+                    i,
+                    j,
+                    c: rotation[i] * e.measurement.t,
+                    r: rotation[i] * e.measurement.rotation(),
+                    omega: e.information.fixed_view::<2, 2>(0, 0).into_owned(),
+                    scale: 1.0,
+                });
+            }
         }
-    }
-    for e in landmarks {
-        let (i, j) = (e.ids.0.index(), e.ids.1.index());
-        if t.reached[i] && t.reached[j] {
-            relations.push(PositionRelation {
-                i,
-                j,
-                c: rotation[i] * e.measurement,
-                r: rotation[i],
-                omega: e.information,
-                scale: 1.0,
-            });
+        for e in landmarks {
+            let (i, j) = (e.ids.0.index(), e.ids.1.index());
+            if t.reached[i] && t.reached[j] {
+                sink(PositionRelation {
+                    i,
+                    j,
+                    c: rotation[i] * e.measurement,
+                    r: rotation[i],
+                    omega: e.information,
+                    scale: 1.0,
+                });
+            }
         }
-    }
+    };
     // Vertices outside the tree take no part: they are "known" and in no relation.
-    let positions = solve_positions(&pos_known, &relations, &mut prepared)?;
+    let positions = solve_positions(
+        &pos_known,
+        edges.len() + landmarks.len(),
+        relations,
+        &mut prepared,
+    )?;
 
     // One pass per store (each borrowed mutably once).
     let unknown = || t.order.iter().copied().filter(|&v| !known[v]);

@@ -263,34 +263,40 @@ fn global_3d_impl(
         })
         .collect();
     let landmarks = graph.edges_of::<EdgeSE3PointXYZ, 3, 9>();
-    let mut relations = Vec::with_capacity(edges.len() + landmarks.len());
-    for (k, e) in edges.iter().enumerate() {
-        let (i, j) = (e.ids.0.index(), e.ids.1.index());
-        if t.reached[i] && t.reached[j] {
-            relations.push(PositionRelation {
-                i,
-                j,
-                c: rotation[i] * e.measurement.translation(),
-                r: rotation[i] * e.measurement.rotation_matrix(),
-                omega: e.information.fixed_view::<3, 3>(0, 0).into_owned(),
-                scale: weights[offset + k],
-            });
+    let relations = |sink: &mut dyn FnMut(PositionRelation<3>)| {
+        for (k, e) in edges.iter().enumerate() {
+            let (i, j) = (e.ids.0.index(), e.ids.1.index());
+            if t.reached[i] && t.reached[j] {
+                sink(PositionRelation {
+                    i,
+                    j,
+                    c: rotation[i] * e.measurement.translation(),
+                    r: rotation[i] * e.measurement.rotation_matrix(),
+                    omega: e.information.fixed_view::<3, 3>(0, 0).into_owned(),
+                    scale: weights[offset + k],
+                });
+            }
         }
-    }
-    for e in landmarks {
-        let (i, j) = (e.ids.0.index(), e.ids.1.index());
-        if t.reached[i] && t.reached[j] {
-            relations.push(PositionRelation {
-                i,
-                j,
-                c: rotation[i] * e.offset.transform(&e.measurement),
-                r: rotation[i] * e.offset.rotation_matrix(),
-                omega: e.information,
-                scale: 1.0,
-            });
+        for e in landmarks {
+            let (i, j) = (e.ids.0.index(), e.ids.1.index());
+            if t.reached[i] && t.reached[j] {
+                sink(PositionRelation {
+                    i,
+                    j,
+                    c: rotation[i] * e.offset.transform(&e.measurement),
+                    r: rotation[i] * e.offset.rotation_matrix(),
+                    omega: e.information,
+                    scale: 1.0,
+                });
+            }
         }
-    }
-    let positions = solve_positions(&pos_known, &relations, &mut prepared)?;
+    };
+    let positions = solve_positions(
+        &pos_known,
+        edges.len() + landmarks.len(),
+        relations,
+        &mut prepared,
+    )?;
 
     // One pass per store (each borrowed mutably once).
     let pose_store = graph.vertices_of_mut::<VertexSE3>();

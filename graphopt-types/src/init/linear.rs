@@ -352,6 +352,7 @@ fn isotropic<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<f64> {
 
 /// A relation of positions `x_j − x_i − c ≈ 0` weighted by `scale · R Ω Rᵀ` (a measurement
 /// in a frame rotated by `R`, with information `Ω`): the second stage of the global starts.
+#[derive(Clone, Copy)]
 pub(crate) struct PositionRelation<const N: usize> {
     pub i: usize,
     pub j: usize,
@@ -361,53 +362,51 @@ pub(crate) struct PositionRelation<const N: usize> {
     pub scale: f64,
 }
 
-/// Solves the position relations (as [`solve`]). When every `Ω` is isotropic (`s I`, as in
-/// most simulated and benchmark files) the weight is `scale · s I` whatever the rotation, the
-/// `N` coordinates decouple, and they are `N` right-hand sides of one scalar system: a 1×1-block
-/// factorization (on M3500 the very one of the angles, [`proportion`]) instead of an
-/// `N×N`-block one.
+/// Solves the position relations that `relations` hands to its sink, one at a time (as
+/// [`solve`]; it is called twice, and must hand the same relations each time: they are not
+/// collected, half a megabyte of fresh, page-faulted memory on M3500). When every `Ω` is
+/// isotropic (`s I`, as in most simulated and benchmark files) the weight is `scale · s I`
+/// whatever the rotation, the `N` coordinates decouple, and they are `N` right-hand sides of
+/// one scalar system: a 1×1-block factorization (with uniform information the very one of
+/// the 2D angles, [`proportion`]) instead of an `N×N`-block one.
 pub(crate) fn solve_positions<const N: usize>(
     known: &[Option<SVector<f64, N>>],
-    relations: &[PositionRelation<N>],
+    count: usize,
+    relations: impl Fn(&mut dyn FnMut(PositionRelation<N>)),
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SVector<f64, N>>, InitError> {
-    let weights: Option<Vec<f64>> = relations
-        .iter()
-        .map(|r| isotropic(&r.omega).map(|s| s * r.scale))
-        .collect();
-    match weights {
-        Some(weights) => {
-            let known: Vec<Option<SMatrix<f64, 1, N>>> =
-                known.iter().map(|k| k.map(|x| x.transpose())).collect();
-            let relations: Vec<Relation<1, N>> = relations
-                .iter()
-                .zip(weights)
-                .map(|(r, w)| Relation {
-                    i: r.i,
-                    j: r.j,
-                    a: SMatrix::identity(),
-                    c: r.c.transpose(),
-                    w: SMatrix::from_element(w),
-                })
-                .collect();
-            Ok(solve(&known, &relations, preparation)?
-                .iter()
-                .map(|x| x.transpose())
-                .collect())
-        }
-        None => {
-            let relations: Vec<Relation<N, 1>> = relations
-                .iter()
-                .map(|r| Relation {
-                    i: r.i,
-                    j: r.j,
-                    a: SMatrix::identity(),
-                    c: r.c,
-                    w: r.r * r.omega * r.r.transpose() * r.scale,
-                })
-                .collect();
-            solve(known, &relations, preparation)
-        }
+    let mut all_isotropic = true;
+    relations(&mut |r| all_isotropic &= isotropic(&r.omega).is_some());
+    if all_isotropic {
+        let known: Vec<Option<SMatrix<f64, 1, N>>> =
+            known.iter().map(|k| k.map(|x| x.transpose())).collect();
+        let mut scalar: Vec<Relation<1, N>> = Vec::with_capacity(count);
+        relations(&mut |r| {
+            let s = isotropic(&r.omega).expect("checked above");
+            scalar.push(Relation {
+                i: r.i,
+                j: r.j,
+                a: SMatrix::identity(),
+                c: r.c.transpose(),
+                w: SMatrix::from_element(s * r.scale),
+            })
+        });
+        Ok(solve(&known, &scalar, preparation)?
+            .iter()
+            .map(|x| x.transpose())
+            .collect())
+    } else {
+        let mut block: Vec<Relation<N, 1>> = Vec::with_capacity(count);
+        relations(&mut |r| {
+            block.push(Relation {
+                i: r.i,
+                j: r.j,
+                a: SMatrix::identity(),
+                c: r.c,
+                w: r.r * r.omega * r.r.transpose() * r.scale,
+            })
+        });
+        solve(known, &block, preparation)
     }
 }
 
@@ -503,7 +502,13 @@ mod tests {
     #[test]
     fn isotropic_positions_solve_as_scalar_systems_with_the_general_answer() {
         let relations = ring(|k| if k == 3 { 0.0 } else { 1.0 });
-        let scalar = solve_positions(&known(), &relations, &mut Preparation::new(None)).unwrap();
+        let scalar = solve_positions(
+            &known(),
+            relations.len(),
+            |sink| relations.iter().for_each(|r| sink(r.clone())),
+            &mut Preparation::new(None),
+        )
+        .unwrap();
         assert_close(&scalar, &general(&relations));
         assert_eq!(
             scalar[0],
@@ -519,7 +524,13 @@ mod tests {
         relations[4].omega[(0, 1)] = 0.5;
         relations[4].omega[(1, 0)] = 0.5;
         assert!(isotropic(&relations[2].omega).is_none());
-        let x = solve_positions(&known(), &relations, &mut Preparation::new(None)).unwrap();
+        let x = solve_positions(
+            &known(),
+            relations.len(),
+            |sink| relations.iter().for_each(|r| sink(r.clone())),
+            &mut Preparation::new(None),
+        )
+        .unwrap();
         assert_close(&x, &general(&relations));
     }
 
@@ -527,16 +538,34 @@ mod tests {
     fn a_multiple_of_the_factored_matrix_reuses_its_factorization() {
         let mut preparation = Preparation::new(None);
         let first = ring(|_| 1.0);
-        solve_positions(&known(), &first, &mut preparation).unwrap();
+        solve_positions(
+            &known(),
+            first.len(),
+            |sink| first.iter().for_each(|r| sink(r.clone())),
+            &mut preparation,
+        )
+        .unwrap();
         let factored = preparation.prepared.as_ref().unwrap().factored.clone();
         // Three times the weights: the same factorization, the solution of the new system.
         let second = ring(|_| 3.0);
-        let x = solve_positions(&known(), &second, &mut preparation).unwrap();
+        let x = solve_positions(
+            &known(),
+            second.len(),
+            |sink| second.iter().for_each(|r| sink(r.clone())),
+            &mut preparation,
+        )
+        .unwrap();
         assert_eq!(preparation.prepared.as_ref().unwrap().factored, factored);
         assert_close(&x, &general(&second));
         // Weights not proportional: factored anew.
         let third = ring(|k| 1.0 + k as f64);
-        let x = solve_positions(&known(), &third, &mut preparation).unwrap();
+        let x = solve_positions(
+            &known(),
+            third.len(),
+            |sink| third.iter().for_each(|r| sink(r.clone())),
+            &mut preparation,
+        )
+        .unwrap();
         assert_ne!(preparation.prepared.as_ref().unwrap().factored, factored);
         assert_close(&x, &general(&third));
     }

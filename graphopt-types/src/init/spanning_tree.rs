@@ -24,22 +24,30 @@ use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum LinkKind {
     /// The `edge`-th `EdgeSE2`, from `i` to `j` when `forward`.
-    Se2 { edge: usize, forward: bool },
+    Se2 { edge: u32, forward: bool },
     /// The `edge`-th `EdgeSE2PointXY`, from the pose to the point.
-    Se2Xy { edge: usize },
+    Se2Xy { edge: u32 },
     /// The `edge`-th `EdgeSE3`, from `i` to `j` when `forward`.
-    Se3 { edge: usize, forward: bool },
+    Se3 { edge: u32, forward: bool },
     /// The `edge`-th `EdgeSE3PointXYZ`, from the pose to the point.
-    Se3Xyz { edge: usize },
+    Se3Xyz { edge: u32 },
 }
 
-/// A directed link between two vertices (insertion indices).
+/// A directed link between two vertices (insertion indices). 24 bytes, indices as `u32`: the
+/// links and the tree's parents are fresh memory, and on this machine every fresh page costs
+/// a fault of about 3 µs (40-byte links were a quarter of the 2D start's faults on M3500).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Link {
-    pub from: usize,
-    pub to: usize,
+    pub from: u32,
+    pub to: u32,
     pub cost: f64,
     pub kind: LinkKind,
+}
+
+/// `k` as a link index (a graph has fewer than 2³² vertices and edges of a type: their
+/// stores alone would outgrow any memory).
+fn index(k: usize) -> u32 {
+    u32::try_from(k).expect("fewer than 2^32 vertices and edges of a type")
 }
 
 /// Which families of edges to follow.
@@ -70,6 +78,7 @@ fn push_both_ways(
     cost: f64,
     kind: impl Fn(bool) -> LinkKind,
 ) {
+    let (i, j) = (index(i), index(j));
     out.push(Link {
         from: i,
         to: j,
@@ -101,7 +110,7 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
                 push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se2 {
-                    edge: k,
+                    edge: index(k),
                     forward,
                 });
             }
@@ -110,10 +119,10 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
                 out.push(Link {
-                    from: i,
-                    to: j,
+                    from: index(i),
+                    to: index(j),
                     cost: c,
-                    kind: LinkKind::Se2Xy { edge: k },
+                    kind: LinkKind::Se2Xy { edge: index(k) },
                 });
             }
         }
@@ -123,7 +132,7 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
                 push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se3 {
-                    edge: k,
+                    edge: index(k),
                     forward,
                 });
             }
@@ -132,10 +141,10 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
                 out.push(Link {
-                    from: i,
-                    to: j,
+                    from: index(i),
+                    to: index(j),
                     cost: c,
-                    kind: LinkKind::Se3Xyz { edge: k },
+                    kind: LinkKind::Se3Xyz { edge: index(k) },
                 });
             }
         }
@@ -190,16 +199,17 @@ pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> T
     // vector per vertex cost an allocation each and their growth).
     let mut first = vec![0usize; n + 1];
     for l in links {
-        first[l.from + 1] += 1;
+        first[l.from as usize + 1] += 1;
     }
     for v in 0..n {
         first[v + 1] += first[v];
     }
     let mut fill = first.clone();
-    let mut out = vec![0usize; links.len()];
+    let mut out = vec![0u32; links.len()];
     for (k, l) in links.iter().enumerate() {
-        out[fill[l.from]] = k;
-        fill[l.from] += 1;
+        let from = l.from as usize;
+        out[fill[from]] = index(k);
+        fill[from] += 1;
     }
     let mut dist = vec![f64::INFINITY; n];
     let mut parent: Vec<Option<Link>> = vec![None; n];
@@ -219,12 +229,12 @@ pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> T
         reached[v] = true;
         order.push(v);
         for &k in &out[first[v]..first[v + 1]] {
-            let l = links[k];
-            let nd = d + l.cost;
-            if !reached[l.to] && nd < dist[l.to] {
-                dist[l.to] = nd;
-                parent[l.to] = Some(l);
-                heap.push(Item(nd, l.to));
+            let l = links[k as usize];
+            let (nd, to) = (d + l.cost, l.to as usize);
+            if !reached[to] && nd < dist[to] {
+                dist[to] = nd;
+                parent[to] = Some(l);
+                heap.push(Item(nd, to));
             }
         }
     }
@@ -256,7 +266,7 @@ pub(crate) fn place_along(graph: &mut Graph, tree: &Tree) -> usize {
         }
         match link.kind {
             LinkKind::Se2 { edge, forward } => {
-                let e = &graph.edges_of::<EdgeSE2, 3, 6>()[edge];
+                let e = &graph.edges_of::<EdgeSE2, 3, 6>()[edge as usize];
                 let (ids, z) = (e.ids, e.measurement);
                 let x = if forward {
                     (ids.1, graph.vertex(ids.0).0 * z)
@@ -266,13 +276,13 @@ pub(crate) fn place_along(graph: &mut Graph, tree: &Tree) -> usize {
                 graph.vertex_mut(x.0).0 = x.1;
             }
             LinkKind::Se2Xy { edge } => {
-                let e = &graph.edges_of::<EdgeSE2PointXY, 2, 5>()[edge];
+                let e = &graph.edges_of::<EdgeSE2PointXY, 2, 5>()[edge as usize];
                 let (ids, z) = (e.ids, e.measurement);
                 let p = graph.vertex(ids.0).0.transform(&z);
                 *graph.vertex_mut::<VertexPointXY>(ids.1) = VertexPointXY(p);
             }
             LinkKind::Se3 { edge, forward } => {
-                let e = &graph.edges_of::<EdgeSE3, 6, 12>()[edge];
+                let e = &graph.edges_of::<EdgeSE3, 6, 12>()[edge as usize];
                 let (ids, z) = (e.ids, e.measurement);
                 let x = if forward {
                     (ids.1, graph.vertex(ids.0).0 * z)
@@ -282,7 +292,7 @@ pub(crate) fn place_along(graph: &mut Graph, tree: &Tree) -> usize {
                 *graph.vertex_mut::<VertexSE3>(x.0) = VertexSE3(x.1);
             }
             LinkKind::Se3Xyz { edge } => {
-                let e = &graph.edges_of::<EdgeSE3PointXYZ, 3, 9>()[edge];
+                let e = &graph.edges_of::<EdgeSE3PointXYZ, 3, 9>()[edge as usize];
                 let (ids, z) = (e.ids, e.offset.transform(&e.measurement));
                 let p = graph.vertex(ids.0).0.transform(&z);
                 *graph.vertex_mut::<VertexPointXYZ>(ids.1) = VertexPointXYZ(p);
