@@ -655,18 +655,13 @@ impl SparseCholesky {
         {
             return self.analyze(pattern);
         }
-        let n = pattern.dim();
         let block = BlockFactor::with_symbolic(pattern, Arc::clone(symbolic))?;
         self.orderings_tried = pattern.orderings_tried;
         self.candidates = vec![Candidate::Block(Box::new(block))];
         self.chosen = Some(0);
-        self.pattern = Some(SymbolicSparseColMat::new_checked(
-            n,
-            n,
-            pattern.col_ptr.clone(),
-            None,
-            pattern.row_idx.clone(),
-        ));
+        // The block factorization reads only the values: no scalar pattern is copied (on
+        // parking-garage's start, half a megabyte of fresh memory, 140 page faults).
+        self.pattern = None;
         self.factored = false;
         Ok(())
     }
@@ -772,9 +767,25 @@ impl LinearSolver for SparseCholesky {
 
     fn factor(&mut self, pattern: &BlockPattern, values: &[f64]) -> Result<(), SolverError> {
         self.factored = false;
+        if values.len() != pattern.nnz() {
+            return Err(SolverError::Factorization(format!(
+                "{} values for a pattern of {} entries",
+                values.len(),
+                pattern.nnz()
+            )));
+        }
         let max_diag =
             (0..pattern.dim()).fold(0.0f64, |m, j| m.max(values[pattern.diag_index(j)].abs()));
         let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
+        // The shared block factorization ([`analyze_sharing`](Self::analyze_sharing)) needs
+        // no scalar pattern.
+        if let (None, Some(c)) = (&self.pattern, self.chosen) {
+            if let Candidate::Block(b) = &mut self.candidates[c] {
+                b.factor(values, epsilon)?;
+                self.factored = true;
+                return Ok(());
+            }
+        }
         let sym = self.pattern.as_ref().ok_or(SolverError::NotFactored)?;
         let a = SparseColMatRef::new(sym.as_ref(), values);
         match self.chosen {

@@ -190,12 +190,7 @@ pub(crate) fn global_2d_ordered(
         }
     };
     // Vertices outside the tree take no part: they are "known" and in no relation.
-    let positions = solve_positions(
-        &pos_known,
-        edges.len() + landmarks.len(),
-        relations,
-        &mut prepared,
-    )?;
+    let positions = solve_positions(&pos_known, relations, &mut prepared)?;
 
     // One pass per store (each borrowed mutably once).
     let unknown = || t.order.iter().copied().filter(|&v| !known[v]);

@@ -26,11 +26,38 @@ use graphopt_core::gnc::{
 use graphopt_core::Graph;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::linear::{solve, solve_positions, PositionRelation, Preparation, Relation};
+use super::linear::{solve, solve_positions, PositionRelation, Preparation, Relation, Relations};
 use super::spanning_tree::{tree, Families};
 use super::{Analysis, InitError};
 use crate::se3::SE3;
 use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
+
+/// A rotation relation `Rⱼᵀ = R_zᵀ Rᵢᵀ` (`a = R_zᵀ`) with the isotropic weight `w`, kept
+/// compact (96 bytes where a [`Relation`] with its zero `c` and diagonal `W` is 232: on
+/// parking-garage 0.85 MB less fresh memory) and handed to the solve as relations on the fly.
+struct Rotational {
+    i: usize,
+    j: usize,
+    a: Matrix3<f64>,
+    w: f64,
+}
+
+/// The relations of the rotational ones, made on the fly.
+struct RotationalRelations<'a>(&'a [Rotational]);
+
+impl Relations<3, 3> for RotationalRelations<'_> {
+    fn each(&self, f: &mut dyn FnMut(&Relation<3, 3>)) {
+        for r in self.0 {
+            f(&Relation {
+                i: r.i,
+                j: r.j,
+                a: r.a,
+                c: Matrix3::zeros(),
+                w: Matrix3::from_diagonal_element(r.w),
+            })
+        }
+    }
+}
 
 /// The rotation nearest (in the Frobenius norm) to `m`.
 fn project(m: &Matrix3<f64>) -> Matrix3<f64> {
@@ -175,12 +202,11 @@ fn global_3d_impl(
         } else {
             e.information.trace() * 1e-6
         };
-        relations.push(Relation {
+        relations.push(Rotational {
             i,
             j,
             a: e.measurement.rotation_matrix().transpose(),
-            c: Matrix3::zeros(),
-            w: Matrix3::from_diagonal_element(w),
+            w,
         });
         of_edge.push(offset + k);
         base.push(w);
@@ -196,7 +222,7 @@ fn global_3d_impl(
             })
             .collect()
     };
-    let relaxed = solve(&rot_known, &relations, &mut prepared)?;
+    let relaxed = solve(&rot_known, &RotationalRelations(&relations), &mut prepared)?;
     let mut rotation = rotations(graph, &relaxed);
     let mut weights = vec![1.0; graph.num_edges()];
     let mut stages = 0;
@@ -206,13 +232,12 @@ fn global_3d_impl(
             .filter(|&r| !known_inlier[of_edge[r]])
             .collect();
         // The rotational residual of relation r: a = R_zᵀ, so R_z = aᵀ.
-        let residuals =
-            |relations: &[Relation<3, 3>], rotation: &[Matrix3<f64>], s: &mut Vec<f64>| {
-                s.clear();
-                s.extend(relations.iter().zip(&base).map(|(r, w)| {
-                    w * (rotation[r.j] - rotation[r.i] * r.a.transpose()).norm_squared() / 2.0
-                }));
-            };
+        let residuals = |relations: &[Rotational], rotation: &[Matrix3<f64>], s: &mut Vec<f64>| {
+            s.clear();
+            s.extend(relations.iter().zip(&base).map(|(r, w)| {
+                w * (rotation[r.j] - rotation[r.i] * r.a.transpose()).norm_squared() / 2.0
+            }));
+        };
         let mut s = Vec::new();
         residuals(&relations, &rotation, &mut s);
         if let Some(mu0) = tls_initial_mu(undecided.iter().map(|&r| (s[r], c2))) {
@@ -223,9 +248,9 @@ fn global_3d_impl(
                 stages += 1;
                 for &r in &undecided {
                     rw[r] = weight_with(GncLoss::Tls, GncSchedule::Linear, s[r], c2, mu);
-                    relations[r].w = Matrix3::from_diagonal_element(base[r] * rw[r]);
+                    relations[r].w = base[r] * rw[r];
                 }
-                let relaxed = solve(&rot_known, &relations, &mut prepared)?;
+                let relaxed = solve(&rot_known, &RotationalRelations(&relations), &mut prepared)?;
                 rotation = rotations(graph, &relaxed);
                 residuals(&relations, &rotation, &mut s);
                 let cost: f64 = (0..s.len()).map(|r| rw[r] * s[r]).sum();
@@ -291,12 +316,7 @@ fn global_3d_impl(
             }
         }
     };
-    let positions = solve_positions(
-        &pos_known,
-        edges.len() + landmarks.len(),
-        relations,
-        &mut prepared,
-    )?;
+    let positions = solve_positions(&pos_known, relations, &mut prepared)?;
 
     // One pass per store (each borrowed mutably once).
     let pose_store = graph.vertices_of_mut::<VertexSE3>();

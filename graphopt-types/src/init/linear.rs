@@ -31,6 +31,38 @@ pub(crate) struct Relation<const N: usize, const K: usize> {
     pub w: SMatrix<f64, N, N>,
 }
 
+/// The relations of one solve, handed one at a time: a slice of them, or relations made on
+/// the fly ([`FromFn`]) where collecting them would only cost fresh memory (a 3×3-block
+/// relation is 232 bytes; on parking-garage the rotations' were 1.4 MB, 350 page faults).
+pub(crate) trait Relations<const N: usize, const K: usize> {
+    /// Calls `f` on every relation, in the same order every time.
+    fn each(&self, f: &mut dyn FnMut(&Relation<N, K>));
+}
+
+impl<const N: usize, const K: usize> Relations<N, K> for [Relation<N, K>] {
+    fn each(&self, f: &mut dyn FnMut(&Relation<N, K>)) {
+        self.iter().for_each(f);
+    }
+}
+
+impl<const N: usize, const K: usize> Relations<N, K> for Vec<Relation<N, K>> {
+    fn each(&self, f: &mut dyn FnMut(&Relation<N, K>)) {
+        self.iter().for_each(f);
+    }
+}
+
+/// Relations made by a function that hands each to its sink.
+pub(crate) struct FromFn<F>(pub F);
+
+impl<const N: usize, const K: usize, F> Relations<N, K> for FromFn<F>
+where
+    F: Fn(&mut dyn FnMut(&Relation<N, K>)),
+{
+    fn each(&self, f: &mut dyn FnMut(&Relation<N, K>)) {
+        (self.0)(f)
+    }
+}
+
 /// What the solves of one initialization share: the caller's elimination order, if any, and
 /// the preparation of the last solve ([`Prepared`]).
 pub(crate) struct Preparation<'a> {
@@ -76,7 +108,7 @@ impl Prepared {
     /// block factorization applies when `L` is sparse.
     fn new<const N: usize, const K: usize>(
         unknown: Vec<bool>,
-        relations: &[Relation<N, K>],
+        relations: &(impl Relations<N, K> + ?Sized),
         previous: Option<Prepared>,
         rank: Option<&[u32]>,
         symbolic: Option<&Arc<BlockSymbolic>>,
@@ -94,13 +126,13 @@ impl Prepared {
                 nb += 1;
             }
         }
-        let pairs: Vec<(usize, usize)> = relations
-            .iter()
-            .filter_map(|r| {
-                let (bi, bj) = (first[r.i], first[r.j]);
-                (bi != usize::MAX && bj != usize::MAX && bi != bj).then_some((bi, bj))
-            })
-            .collect();
+        let mut pairs: Vec<(usize, usize)> = Vec::new();
+        relations.each(&mut |r| {
+            let (bi, bj) = (first[r.i], first[r.j]);
+            if bi != usize::MAX && bj != usize::MAX && bi != bj {
+                pairs.push((bi, bj));
+            }
+        });
         let adjacency = |map: &dyn Fn(usize) -> usize| {
             let mut adj: Vec<Vec<usize>> = vec![Vec::new(); nb];
             for &(a, b) in &pairs {
@@ -172,7 +204,7 @@ impl Prepared {
     /// The returned `unknown` is empty: the caller moves its own in.
     fn on_analysis<const N: usize, const K: usize>(
         unknown: &[bool],
-        relations: &[Relation<N, K>],
+        relations: &(impl Relations<N, K> + ?Sized),
         rank: &[u32],
         symbolic: &Arc<BlockSymbolic>,
     ) -> Result<Option<Self>, InitError> {
@@ -204,9 +236,10 @@ impl Prepared {
                 .binary_search(&i)
                 .is_ok()
         };
-        let related = relations.iter().all(|r| {
+        let mut related = true;
+        relations.each(&mut |r| {
             let (bi, bj) = (block[r.i], block[r.j]);
-            bi == usize::MAX || bj == usize::MAX || in_pattern(bi, bj)
+            related &= bi == usize::MAX || bj == usize::MAX || in_pattern(bi, bj);
         });
         if !related {
             return Ok(None);
@@ -236,7 +269,7 @@ impl Prepared {
 /// keeps the ordering and analysis for the next solve over the same unknowns.
 pub(crate) fn solve<const N: usize, const K: usize>(
     known: &[Option<SMatrix<f64, N, K>>],
-    relations: &[Relation<N, K>],
+    relations: &(impl Relations<N, K> + ?Sized),
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
     let rank = preparation.analysis.map(|a| a.rank);
@@ -268,7 +301,7 @@ pub(crate) fn solve<const N: usize, const K: usize>(
     let dim = pattern.dim();
     let mut rhs = vec![0.0; dim * K];
     let identity = SMatrix::<f64, N, N>::identity();
-    for r in relations {
+    relations.each(&mut |r| {
         let ji = -r.a;
         let mut c = r.c;
         let mut terms: [(usize, SMatrix<f64, N, N>); 2] =
@@ -299,7 +332,7 @@ pub(crate) fn solve<const N: usize, const K: usize>(
                 add_block(pattern, &mut values, ba, bb, &(jtw * jb));
             }
         }
-    }
+    });
     // A matrix that is a multiple of the one factored last (the 2D start's position system,
     // isotropic, after its angle system: often the same weights) needs no factorization:
     // `c H x = b` is `H (c x) = b`.
@@ -363,15 +396,14 @@ pub(crate) struct PositionRelation<const N: usize> {
 }
 
 /// Solves the position relations that `relations` hands to its sink, one at a time (as
-/// [`solve`]; it is called twice, and must hand the same relations each time: they are not
-/// collected, half a megabyte of fresh, page-faulted memory on M3500). When every `Ω` is
+/// [`solve`]; it is called several times, and must hand the same relations each time: they
+/// are never collected, half a megabyte of fresh, page-faulted memory on M3500). When every `Ω` is
 /// isotropic (`s I`, as in most simulated and benchmark files) the weight is `scale · s I`
 /// whatever the rotation, the `N` coordinates decouple, and they are `N` right-hand sides of
 /// one scalar system: a 1×1-block factorization (with uniform information the very one of
 /// the 2D angles, [`proportion`]) instead of an `N×N`-block one.
 pub(crate) fn solve_positions<const N: usize>(
     known: &[Option<SVector<f64, N>>],
-    count: usize,
     relations: impl Fn(&mut dyn FnMut(PositionRelation<N>)),
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SVector<f64, N>>, InitError> {
@@ -380,15 +412,16 @@ pub(crate) fn solve_positions<const N: usize>(
     if all_isotropic {
         let known: Vec<Option<SMatrix<f64, 1, N>>> =
             known.iter().map(|k| k.map(|x| x.transpose())).collect();
-        let mut scalar: Vec<Relation<1, N>> = Vec::with_capacity(count);
-        relations(&mut |r| {
-            let s = isotropic(&r.omega).expect("checked above");
-            scalar.push(Relation {
-                i: r.i,
-                j: r.j,
-                a: SMatrix::identity(),
-                c: r.c.transpose(),
-                w: SMatrix::from_element(s * r.scale),
+        let scalar = FromFn(|sink: &mut dyn FnMut(&Relation<1, N>)| {
+            relations(&mut |r| {
+                let s = isotropic(&r.omega).expect("checked above");
+                sink(&Relation {
+                    i: r.i,
+                    j: r.j,
+                    a: SMatrix::identity(),
+                    c: r.c.transpose(),
+                    w: SMatrix::from_element(s * r.scale),
+                })
             })
         });
         Ok(solve(&known, &scalar, preparation)?
@@ -396,14 +429,15 @@ pub(crate) fn solve_positions<const N: usize>(
             .map(|x| x.transpose())
             .collect())
     } else {
-        let mut block: Vec<Relation<N, 1>> = Vec::with_capacity(count);
-        relations(&mut |r| {
-            block.push(Relation {
-                i: r.i,
-                j: r.j,
-                a: SMatrix::identity(),
-                c: r.c,
-                w: r.r * r.omega * r.r.transpose() * r.scale,
+        let block = FromFn(|sink: &mut dyn FnMut(&Relation<N, 1>)| {
+            relations(&mut |r| {
+                sink(&Relation {
+                    i: r.i,
+                    j: r.j,
+                    a: SMatrix::identity(),
+                    c: r.c,
+                    w: r.r * r.omega * r.r.transpose() * r.scale,
+                })
             })
         });
         solve(known, &block, preparation)
@@ -504,7 +538,6 @@ mod tests {
         let relations = ring(|k| if k == 3 { 0.0 } else { 1.0 });
         let scalar = solve_positions(
             &known(),
-            relations.len(),
             |sink| relations.iter().for_each(|r| sink(r.clone())),
             &mut Preparation::new(None),
         )
@@ -526,7 +559,6 @@ mod tests {
         assert!(isotropic(&relations[2].omega).is_none());
         let x = solve_positions(
             &known(),
-            relations.len(),
             |sink| relations.iter().for_each(|r| sink(r.clone())),
             &mut Preparation::new(None),
         )
@@ -540,7 +572,6 @@ mod tests {
         let first = ring(|_| 1.0);
         solve_positions(
             &known(),
-            first.len(),
             |sink| first.iter().for_each(|r| sink(r.clone())),
             &mut preparation,
         )
@@ -550,7 +581,6 @@ mod tests {
         let second = ring(|_| 3.0);
         let x = solve_positions(
             &known(),
-            second.len(),
             |sink| second.iter().for_each(|r| sink(r.clone())),
             &mut preparation,
         )
@@ -561,7 +591,6 @@ mod tests {
         let third = ring(|k| 1.0 + k as f64);
         let x = solve_positions(
             &known(),
-            third.len(),
             |sink| third.iter().for_each(|r| sink(r.clone())),
             &mut preparation,
         )
