@@ -86,8 +86,10 @@ pub(crate) struct BlockFactor {
     /// Offset of each panel in `values`, and its number of rows.
     panel_base: Vec<usize>,
     panel_rows: Vec<usize>,
-    /// Position in `values` of each entry of `H`'s upper value array.
-    scatter: Vec<usize>,
+    /// Position in `values` of each entry of `H`'s upper value array, as `u32`: half the fresh
+    /// memory of `usize` (each new page costs a fault; parking-garage's start 65 of them), and
+    /// a factor this sparse never nears 2³² entries (`block_factor_fits` keeps larger ones away).
+    scatter: Vec<u32>,
     values: Vec<f64>,
     /// The common dimension of all blocks, if they share one: then the dense kernels are
     /// compiled for it (fully unrolled).
@@ -247,6 +249,11 @@ impl BlockFactor {
             len += r * dim[j];
         }
         panel_base.push(len);
+        if u32::try_from(len).is_err() {
+            return Err(SolverError::Factorization(
+                "block factor: 2^32 entries or more (the supernodal factorization applies)".into(),
+            ));
+        }
         // H's upper entry (r, c), r ≤ c, in blocks (I, J), I ≤ J, is L's lower entry (c, r):
         // block (J, I), local row c − start(J), local column r − start(I). The pattern holds,
         // in every scalar column of block column J, the rows of its blocks I in increasing
@@ -254,7 +261,7 @@ impl BlockFactor {
         // block, each entry's place in H's value array is known without walking the rows
         // (a quarter of the cost per entry, and the 1 × 1 and 2 × 2 systems of the start have
         // few entries per block).
-        let mut scatter = vec![0usize; pattern.nnz()];
+        let mut scatter = vec![0u32; pattern.nnz()];
         let layout =
             || SolverError::Factorization("block factor: pattern not in block layout".into());
         for jb in 0..nb {
@@ -272,7 +279,8 @@ impl BlockFactor {
                     let p0 = pattern.col_ptr[sj + lc] + above;
                     let (s, d) = (&mut scatter[p0..p0 + rows], dest + lc);
                     for (lr, q) in s.iter_mut().enumerate() {
-                        *q = d + lr * ld;
+                        // Below `len`, checked above.
+                        *q = (d + lr * ld) as u32;
                     }
                 }
                 above += dim[ib];
@@ -316,7 +324,7 @@ impl BlockFactor {
     pub(crate) fn factor(&mut self, a: &[f64], epsilon: f64) -> Result<(), SolverError> {
         self.values.iter_mut().for_each(|v| *v = 0.0);
         for (&q, &v) in self.scatter.iter().zip(a) {
-            self.values[q] = v;
+            self.values[q as usize] = v;
         }
         match self.uniform {
             Some(1) => self.factor_uniform::<1>(epsilon),

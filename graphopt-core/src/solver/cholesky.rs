@@ -61,7 +61,8 @@ pub const BLOCK_FACTOR_BLOCKS_PER_COLUMN: f64 = 10.0;
 fn block_factor_fits(pattern: &BlockPattern, nnz: f64) -> bool {
     let n = pattern.dim().max(1) as f64;
     let mean_dim = n / pattern.num_blocks().max(1) as f64;
-    nnz / n <= BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim
+    // Its scatter map holds positions in L as u32.
+    nnz / n <= BLOCK_FACTOR_BLOCKS_PER_COLUMN * mean_dim && nnz < u32::MAX as f64
 }
 
 /// How to choose between the block, simplicial and supernodal factorizations.
@@ -695,13 +696,20 @@ impl LinearSolver for SparseCholesky {
 
     fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {
         let n = pattern.dim();
-        let sym = SymbolicSparseColMat::new_checked(
-            n,
-            n,
-            pattern.col_ptr.clone(),
-            None,
-            pattern.row_idx.clone(),
-        );
+        // The scalar pattern, copied only for a faer factorization: the block one reads only
+        // the values (parking-garage: 2 MB of fresh memory, 510 page faults, 1.4 ms).
+        let sym = std::cell::OnceCell::new();
+        let scalar = || {
+            sym.get_or_init(|| {
+                SymbolicSparseColMat::new_checked(
+                    n,
+                    n,
+                    pattern.col_ptr.clone(),
+                    None,
+                    pattern.row_idx.clone(),
+                )
+            })
+        };
         // The structure of a graph already orders its blocks: then nothing is permuted at
         // each factorization. Other patterns (a reduced camera system) are ordered here.
         let (owned_order, cost) = if pattern.ordered {
@@ -717,7 +725,8 @@ impl LinearSolver for SparseCholesky {
             .map(|(p, i)| (p.as_slice(), i.as_slice()));
         let precision = self.precision;
         let faer = |t| {
-            Factor::new(sym.as_ref(), order, t, precision).map(|f| Candidate::Faer(Box::new(f)))
+            Factor::new(scalar().as_ref(), order, t, precision)
+                .map(|f| Candidate::Faer(Box::new(f)))
         };
         // The block pattern of L (in the structure's order) is formed only for the block
         // factorization, which needs it; the cost above is counted without it.
@@ -760,7 +769,7 @@ impl LinearSolver for SparseCholesky {
             SupernodalChoice::Block => vec![faer(SIMPLICIAL)?],
         };
         self.chosen = (self.candidates.len() == 1).then_some(0);
-        self.pattern = Some(sym);
+        self.pattern = sym.into_inner();
         self.factored = false;
         Ok(())
     }
