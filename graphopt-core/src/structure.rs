@@ -94,22 +94,7 @@ impl BlockPattern {
             nb + 1,
             "one column pointer per block, and one"
         );
-        let mut block_start = Vec::with_capacity(nb + 1);
-        block_start.push(0);
-        for &d in &block_dim {
-            block_start.push(block_start.last().unwrap() + d);
-        }
-        let mut p = Self {
-            block_dim,
-            block_start,
-            block_col_ptr,
-            block_row_idx,
-            col_ptr: Vec::new(),
-            row_idx: Vec::new(),
-            num_kept_blocks: nb,
-            ordered: false,
-            orderings_tried: 0,
-        };
+        let mut p = Self::from_blocks(block_dim, block_col_ptr, block_row_idx);
         p.expand_scalars()?;
         Ok(p)
     }
@@ -156,13 +141,7 @@ impl BlockPattern {
     /// The block level of [`from_block_adjacency`](Self::from_block_adjacency) only (the scalar
     /// arrays left empty): enough to order the blocks and count the cost of a factorization.
     fn blocks_only(block_dim: Vec<usize>, mut adj: Vec<Vec<usize>>) -> Self {
-        let nb = block_dim.len();
-        let mut block_start = Vec::with_capacity(nb + 1);
-        block_start.push(0);
-        for &d in &block_dim {
-            block_start.push(block_start.last().unwrap() + d);
-        }
-        let mut block_col_ptr = Vec::with_capacity(nb + 1);
+        let mut block_col_ptr = Vec::with_capacity(block_dim.len() + 1);
         let mut block_row_idx = Vec::new();
         block_col_ptr.push(0);
         for (j, rows) in adj.iter_mut().enumerate() {
@@ -171,6 +150,21 @@ impl BlockPattern {
             rows.dedup();
             block_row_idx.extend_from_slice(rows);
             block_col_ptr.push(block_row_idx.len());
+        }
+        Self::from_blocks(block_dim, block_col_ptr, block_row_idx)
+    }
+
+    /// The pattern of these blocks, its scalar arrays left empty.
+    fn from_blocks(
+        block_dim: Vec<usize>,
+        block_col_ptr: Vec<usize>,
+        block_row_idx: Vec<usize>,
+    ) -> Self {
+        let nb = block_dim.len();
+        let mut block_start = Vec::with_capacity(nb + 1);
+        block_start.push(0);
+        for &d in &block_dim {
+            block_start.push(block_start.last().unwrap() + d);
         }
         Self {
             block_dim,

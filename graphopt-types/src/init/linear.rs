@@ -527,6 +527,19 @@ mod tests {
         solve(&known(), &relations, &mut Preparation::new(None)).unwrap()
     }
 
+    /// [`solve_positions`] of the relations, node 0 known.
+    fn solve_ring(
+        relations: &[PositionRelation<2>],
+        preparation: &mut Preparation<'_>,
+    ) -> Vec<Vector2<f64>> {
+        solve_positions(
+            &known(),
+            |sink| relations.iter().for_each(|r| sink(*r)),
+            preparation,
+        )
+        .unwrap()
+    }
+
     fn assert_close(a: &[Vector2<f64>], b: &[Vector2<f64>]) {
         for (x, y) in a.iter().zip(b) {
             assert!((x - y).norm() <= 1e-10 * (1.0 + y.norm()), "{x} vs {y}");
@@ -536,12 +549,7 @@ mod tests {
     #[test]
     fn isotropic_positions_solve_as_scalar_systems_with_the_general_answer() {
         let relations = ring(|k| if k == 3 { 0.0 } else { 1.0 });
-        let scalar = solve_positions(
-            &known(),
-            |sink| relations.iter().for_each(|r| sink(r.clone())),
-            &mut Preparation::new(None),
-        )
-        .unwrap();
+        let scalar = solve_ring(&relations, &mut Preparation::new(None));
         assert_close(&scalar, &general(&relations));
         assert_eq!(
             scalar[0],
@@ -557,12 +565,7 @@ mod tests {
         relations[4].omega[(0, 1)] = 0.5;
         relations[4].omega[(1, 0)] = 0.5;
         assert!(isotropic(&relations[2].omega).is_none());
-        let x = solve_positions(
-            &known(),
-            |sink| relations.iter().for_each(|r| sink(r.clone())),
-            &mut Preparation::new(None),
-        )
-        .unwrap();
+        let x = solve_ring(&relations, &mut Preparation::new(None));
         assert_close(&x, &general(&relations));
     }
 
@@ -570,31 +573,16 @@ mod tests {
     fn a_multiple_of_the_factored_matrix_reuses_its_factorization() {
         let mut preparation = Preparation::new(None);
         let first = ring(|_| 1.0);
-        solve_positions(
-            &known(),
-            |sink| first.iter().for_each(|r| sink(r.clone())),
-            &mut preparation,
-        )
-        .unwrap();
+        solve_ring(&first, &mut preparation);
         let factored = preparation.prepared.as_ref().unwrap().factored.clone();
         // Three times the weights: the same factorization, the solution of the new system.
         let second = ring(|_| 3.0);
-        let x = solve_positions(
-            &known(),
-            |sink| second.iter().for_each(|r| sink(r.clone())),
-            &mut preparation,
-        )
-        .unwrap();
+        let x = solve_ring(&second, &mut preparation);
         assert_eq!(preparation.prepared.as_ref().unwrap().factored, factored);
         assert_close(&x, &general(&second));
         // Weights not proportional: factored anew.
         let third = ring(|k| 1.0 + k as f64);
-        let x = solve_positions(
-            &known(),
-            |sink| third.iter().for_each(|r| sink(r.clone())),
-            &mut preparation,
-        )
-        .unwrap();
+        let x = solve_ring(&third, &mut preparation);
         assert_ne!(preparation.prepared.as_ref().unwrap().factored, factored);
         assert_close(&x, &general(&third));
     }
