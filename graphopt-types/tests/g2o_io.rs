@@ -75,6 +75,21 @@ fn round_trip_is_exact() {
 }
 
 #[test]
+fn fix_lines_are_written_after_the_edges() {
+    // GTSAM's readG2o stops reading edges at the first line it does not know: a FIX line between
+    // the vertices and the edges left it none of them. g2o reads FIX anywhere.
+    let g = G2oGraph::parse(SMALL).unwrap();
+    let (text, _) = g.to_text(&Tags::standard());
+    let lines: Vec<&str> = text.lines().collect();
+    let fix = lines.iter().position(|l| l.starts_with("FIX")).unwrap();
+    let last_edge = lines.iter().rposition(|l| l.starts_with("EDGE")).unwrap();
+    assert!(fix > last_edge, "{text}");
+    assert_eq!(lines[fix], "FIX 100");
+    let back = G2oGraph::parse(&text).unwrap();
+    assert!(back.graph.is_fixed(back.id::<VertexSE2>(100).unwrap()));
+}
+
+#[test]
 fn round_trip_of_a_simulated_world_with_awkward_floats() {
     let mut w = World2d::simulate(
         &World2dConfig {

@@ -521,8 +521,12 @@ impl G2oGraph {
         Ok(g)
     }
 
-    /// The g2o text of the graph: parameters, vertices (in insertion order), `FIX` lines, edges.
+    /// The g2o text of the graph: parameters, vertices (in insertion order), edges, `FIX` lines.
     /// Returns the text and the number of edges whose type has no g2o tag (not written).
+    ///
+    /// The `FIX` lines come last: g2o reads them anywhere, but GTSAM's `readG2o` stops reading
+    /// edges at the first line it does not know (a `FIX` between the vertices and the edges left
+    /// it with none of a simulated world's 38,420 edges).
     pub fn to_text(&self, tags: &Tags) -> (String, usize) {
         let mut out = String::new();
         for (id, (tag, values)) in &self.context.params {
@@ -542,16 +546,16 @@ impl G2oGraph {
                 fixed.push(self.file_ids[v]);
             }
         }
+        let mut written = 0;
+        for w in &tags.edge_writers {
+            written += w(self, &mut out);
+        }
         for chunk in fixed.chunks(16) {
             out.push_str("FIX");
             for id in chunk {
                 let _ = write!(out, " {id}");
             }
             out.push('\n');
-        }
-        let mut written = 0;
-        for w in &tags.edge_writers {
-            written += w(self, &mut out);
         }
         (out, self.graph.num_edges() - written)
     }
