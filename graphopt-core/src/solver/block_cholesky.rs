@@ -348,12 +348,11 @@ impl BlockFactor {
             let rj = self.panel_rows[j];
             let (left, right) = self.values.split_at_mut(self.panel_base[j + 1]);
             let panel = &mut left[self.panel_base[j]..];
-            dense_llt_fixed::<D>(panel, rj, epsilon).map_err(|c| {
-                SolverError::NotPositiveDefinite {
-                    column: Some(self.start[j] + c),
-                }
+            // Inlined with the constant `D`: unrolled.
+            dense_llt(panel, rj, D, epsilon).map_err(|c| SolverError::NotPositiveDefinite {
+                column: Some(self.start[j] + c),
             })?;
-            solve_lower_transpose_right_fixed::<D>(panel, rj);
+            solve_lower_transpose_right(panel, rj, D);
             let panel = &*panel;
             let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
             let targets = &sym.update_target[sym.update_ptr[j]..sym.update_ptr[j + 1]];
@@ -588,23 +587,6 @@ fn dense_llt(panel: &mut [f64], ld: usize, d: usize, epsilon: f64) -> Result<(),
         }
     }
     Ok(())
-}
-
-/// [`dense_llt`] for `d = D`, unrolled (the same operations in the same order).
-#[inline(always)]
-fn dense_llt_fixed<const D: usize>(
-    panel: &mut [f64],
-    ld: usize,
-    epsilon: f64,
-) -> Result<(), usize> {
-    dense_llt(panel, ld, D, epsilon)
-}
-
-/// [`solve_lower_transpose_right`] for `d = D`, unrolled (the same operations in the same
-/// order).
-#[inline(always)]
-fn solve_lower_transpose_right_fixed<const D: usize>(panel: &mut [f64], ld: usize) {
-    solve_lower_transpose_right(panel, ld, D)
 }
 
 /// `B ← B L⁻ᵀ` for the rows `d..ld` of the panel, `L` its factored leading `d × d` block.

@@ -786,9 +786,9 @@ impl LinearSolver for SparseCholesky {
         let max_diag =
             (0..pattern.dim()).fold(0.0f64, |m, j| m.max(values[pattern.diag_index(j)].abs()));
         let epsilon = PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
-        // The shared block factorization ([`analyze_sharing`](Self::analyze_sharing)) needs
-        // no scalar pattern.
-        if let (None, Some(c)) = (&self.pattern, self.chosen) {
+        // The block factorization reads only the values: it needs no scalar pattern, which
+        // is not kept when it is the only candidate.
+        if let Some(c) = self.chosen {
             if let Candidate::Block(b) = &mut self.candidates[c] {
                 b.factor(values, epsilon)?;
                 self.factored = true;

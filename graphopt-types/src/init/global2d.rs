@@ -140,7 +140,7 @@ pub(crate) fn global_2d_ordered(
     // The position solve reuses the angles' AMD order when it has the same unknowns and pairs
     // (pose graphs without landmarks).
     let mut prepared = Preparation::new(analysis);
-    let theta: Vec<f64> = solve(&angle_known, &relations, &mut prepared)?
+    let theta: Vec<f64> = solve(&angle_known, relations.as_slice(), &mut prepared)?
         .iter()
         .map(|x| x[0])
         .collect();

@@ -330,10 +330,8 @@ fn global_3d_impl(
     }
     let point_store = graph.vertices_of_mut::<VertexPointXYZ>();
     for v in (0..n).filter(|&v| !known[v]) {
-        if pose_of[v].is_none() {
-            if let Some(k) = point_of[v] {
-                point_store[k] = VertexPointXYZ(positions[v]);
-            }
+        if let Some(k) = point_of[v] {
+            point_store[k] = VertexPointXYZ(positions[v]);
         }
     }
     let set = (0..n).filter(|&v| !known[v]).count();

@@ -45,12 +45,6 @@ impl<const N: usize, const K: usize> Relations<N, K> for [Relation<N, K>] {
     }
 }
 
-impl<const N: usize, const K: usize> Relations<N, K> for Vec<Relation<N, K>> {
-    fn each(&self, f: &mut dyn FnMut(&Relation<N, K>)) {
-        self.iter().for_each(f);
-    }
-}
-
 /// Relations made by a function that hands each to its sink.
 pub(crate) struct FromFn<F>(pub F);
 
@@ -524,7 +518,7 @@ mod tests {
                 w: r.r * r.omega * r.r.transpose() * r.scale,
             })
             .collect();
-        solve(&known(), &relations, &mut Preparation::new(None)).unwrap()
+        solve(&known(), relations.as_slice(), &mut Preparation::new(None)).unwrap()
     }
 
     /// [`solve_positions`] of the relations, node 0 known.
