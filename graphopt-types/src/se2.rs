@@ -124,7 +124,13 @@ impl SE2<f64> {
     /// the cost of lifting `self` first when `T` is a jet.
     #[inline(always)]
     pub fn compose_lifted<T: Real>(&self, x: &SE2<T>) -> SE2<T> {
-        let (s, c) = self.theta.sin_cos();
+        self.compose_lifted_with(self.theta.sin_cos(), x)
+    }
+
+    /// [`compose_lifted`](Self::compose_lifted) with `(sin θ, cos θ)` of `self` given: an edge
+    /// keeps them for its constant measurement, sparing a sine and cosine per evaluation.
+    #[inline(always)]
+    pub(crate) fn compose_lifted_with<T: Real>(&self, (s, c): (f64, f64), x: &SE2<T>) -> SE2<T> {
         SE2 {
             t: Vector2::new(
                 x.t.x * c - x.t.y * s + self.t.x,

@@ -327,7 +327,7 @@ impl BlockFactor {
             self.values[q as usize] = v;
         }
         match self.uniform {
-            Some(1) => self.factor_uniform::<1>(epsilon),
+            Some(1) => self.factor_scalar(epsilon),
             Some(2) => self.factor_uniform::<2>(epsilon),
             Some(3) => self.factor_uniform::<3>(epsilon),
             Some(6) => self.factor_uniform::<6>(epsilon),
@@ -384,6 +384,48 @@ impl BlockFactor {
         Ok(())
     }
 
+    /// [`factor`](Self::factor) when every block is 1 × 1 (the global start's angle and
+    /// position systems): a block of `L` is then one value, stored at its index in the block
+    /// rows, and an update is one multiply-subtract at the target the symbolic factor holds.
+    /// The same operations in the same order as [`factor_uniform`](Self::factor_uniform)
+    /// (the same bits), without its per-block slices and copies: on M3500's start 36 → 9
+    /// instructions per update (callgrind).
+    fn factor_scalar(&mut self, epsilon: f64) -> Result<(), SolverError> {
+        let sym = &*self.sym;
+        let nb = self.dim.len();
+        debug_assert_eq!(self.values.len(), sym.rows.len());
+        for j in 0..nb {
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            let (left, right) = self.values.split_at_mut(c1);
+            let column = &mut left[c0..];
+            let v = column[0];
+            if v.is_nan() || v <= epsilon || v.is_infinite() {
+                return Err(SolverError::NotPositiveDefinite {
+                    column: Some(self.start[j]),
+                });
+            }
+            let d = v.sqrt();
+            column[0] = d;
+            for x in &mut column[1..] {
+                *x /= d;
+            }
+            let column = &column[1..];
+            let mut targets = &sym.update_target[sym.update_ptr[j]..sym.update_ptr[j + 1]];
+            for (a, &la) in column.iter().enumerate() {
+                // Block a's updates: one per block b ≥ a, their targets consecutive.
+                let (here, rest) = targets.split_at(column.len() - a);
+                targets = rest;
+                for (&lb, &t) in column[a..].iter().zip(here) {
+                    // As the general kernel's one-term sum (`0.0 + l_b l_a`): the same bits.
+                    let mut acc = 0.0;
+                    acc += lb * la;
+                    right[t as usize - c1] -= acc;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// [`factor`](Self::factor) for blocks of different dimensions.
     fn factor_mixed(&mut self, epsilon: f64) -> Result<(), SolverError> {
         let nb = self.dim.len();
@@ -431,7 +473,7 @@ impl BlockFactor {
     /// Overwrites `x` with `(L Lᵀ)⁻¹ x`.
     pub(crate) fn solve(&self, x: &mut [f64]) {
         match self.uniform {
-            Some(1) => self.solve_uniform::<1>(x),
+            Some(1) => self.solve_scalar(x),
             Some(2) => self.solve_uniform::<2>(x),
             Some(3) => self.solve_uniform::<3>(x),
             Some(6) => self.solve_uniform::<6>(x),
@@ -499,6 +541,32 @@ impl BlockFactor {
                 v[c] /= panel[c * rj + c];
             }
             x[s..s + D].copy_from_slice(&v);
+        }
+    }
+
+    /// [`solve`](Self::solve) when every block is 1 × 1 ([`factor_scalar`](Self::factor_scalar)'s
+    /// layout): the same operations as [`solve_uniform`](Self::solve_uniform), the same bits.
+    fn solve_scalar(&self, x: &mut [f64]) {
+        let sym = &*self.sym;
+        let nb = self.dim.len();
+        for j in 0..nb {
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            let v = x[j] / self.values[c0];
+            x[j] = v;
+            for (&i, &l) in sym.rows[c0 + 1..c1].iter().zip(&self.values[c0 + 1..c1]) {
+                x[i] -= l * v;
+            }
+        }
+        for j in (0..nb).rev() {
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            let mut v = x[j];
+            for (&i, &l) in sym.rows[c0 + 1..c1].iter().zip(&self.values[c0 + 1..c1]) {
+                // As the general kernel's one-term sum (`0.0 + l x`): the same bits.
+                let mut acc = 0.0;
+                acc += l * x[i];
+                v -= acc;
+            }
+            x[j] = v / self.values[c0];
         }
     }
 
@@ -688,6 +756,36 @@ mod tests {
     }
 
     #[test]
+    fn the_scalar_kernels_give_the_bits_of_the_uniform_ones() {
+        let (p, values) = random_system(&[1; 80], 120, 11);
+        let pattern = ordering::factor_pattern(&p, None).unwrap();
+        let mut scalar = BlockFactor::new(&p, pattern.clone()).unwrap();
+        let mut uniform = BlockFactor::new(&p, pattern).unwrap();
+        scalar.factor(&values, 1e-12).unwrap();
+        uniform.factor(&values, 1e-12).unwrap();
+        // `factor` took the scalar kernel; redo the other with the generic one.
+        uniform.values.iter_mut().for_each(|v| *v = 0.0);
+        for (&q, &v) in uniform.scatter.iter().zip(&values) {
+            uniform.values[q as usize] = v;
+        }
+        uniform.factor_uniform::<1>(1e-12).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&scalar.values), bits(&uniform.values));
+        let rhs: Vec<f64> = (0..80).map(|i| (i as f64 * 0.37).sin()).collect();
+        let (mut a, mut b) = (rhs.clone(), rhs);
+        scalar.solve(&mut a);
+        uniform.solve_uniform::<1>(&mut b);
+        assert_eq!(bits(&a), bits(&b));
+        // A non-positive pivot is reported at its column.
+        let mut bad = values.clone();
+        bad[p.diag_index(17)] = -1.0;
+        match scalar.factor(&bad, 1e-12) {
+            Err(SolverError::NotPositiveDefinite { column: Some(c) }) => assert!(c <= 17),
+            other => panic!("expected a non-positive pivot, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn solves_like_dense_cholesky_with_mixed_block_sizes() {
         // Poses and landmarks of 2D SLAM: 3 and 2.
         let dims: Vec<usize> = (0..60).map(|i| if i % 3 == 0 { 2 } else { 3 }).collect();
@@ -707,7 +805,7 @@ mod tests {
     fn a_system_of_the_same_block_graph_shares_the_symbolic_factor() {
         use crate::solver::SupernodalChoice;
         use crate::LinearSolver;
-        let (p3, v3) = random_system(&[3; 40], 60, 7);
+        let (p3, _) = random_system(&[3; 40], 60, 7);
         let (p1, v1) = random_system(&[1; 40], 60, 7);
         assert_eq!(p1.block_row_idx, p3.block_row_idx, "the same block graph");
         let mut s3 = crate::SparseCholesky::new(SupernodalChoice::Block);

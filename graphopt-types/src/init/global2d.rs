@@ -161,7 +161,7 @@ pub(crate) fn global_2d_ordered(
         };
     }
     let landmarks = graph.edges_of::<EdgeSE2PointXY, 2, 5>();
-    let relations = |sink: &mut dyn FnMut(PositionRelation<2>)| {
+    let relations = |with_frame: bool, sink: &mut dyn FnMut(PositionRelation<2>)| {
         for e in edges {
             let (i, j) = (e.ids.0.index(), e.ids.1.index());
             if t.reached[i] && t.reached[j] {
@@ -169,7 +169,11 @@ pub(crate) fn global_2d_ordered(
                     i,
                     j,
                     c: rotation[i] * e.measurement.t,
-                    r: rotation[i] * e.measurement.rotation(),
+                    r: if with_frame {
+                        rotation[i] * e.measurement.rotation()
+                    } else {
+                        Matrix2::identity()
+                    },
                     omega: e.information.fixed_view::<2, 2>(0, 0).into_owned(),
                     scale: 1.0,
                 });
@@ -182,7 +186,11 @@ pub(crate) fn global_2d_ordered(
                     i,
                     j,
                     c: rotation[i] * e.measurement,
-                    r: rotation[i],
+                    r: if with_frame {
+                        rotation[i]
+                    } else {
+                        Matrix2::identity()
+                    },
                     omega: e.information,
                     scale: 1.0,
                 });

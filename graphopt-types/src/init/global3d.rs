@@ -288,7 +288,7 @@ fn global_3d_impl(
         })
         .collect();
     let landmarks = graph.edges_of::<EdgeSE3PointXYZ, 3, 9>();
-    let relations = |sink: &mut dyn FnMut(PositionRelation<3>)| {
+    let relations = |with_frame: bool, sink: &mut dyn FnMut(PositionRelation<3>)| {
         for (k, e) in edges.iter().enumerate() {
             let (i, j) = (e.ids.0.index(), e.ids.1.index());
             if t.reached[i] && t.reached[j] {
@@ -296,7 +296,11 @@ fn global_3d_impl(
                     i,
                     j,
                     c: rotation[i] * e.measurement.translation(),
-                    r: rotation[i] * e.measurement.rotation_matrix(),
+                    r: if with_frame {
+                        rotation[i] * e.measurement.rotation_matrix()
+                    } else {
+                        Matrix3::identity()
+                    },
                     omega: e.information.fixed_view::<3, 3>(0, 0).into_owned(),
                     scale: weights[offset + k],
                 });
@@ -309,7 +313,11 @@ fn global_3d_impl(
                     i,
                     j,
                     c: rotation[i] * e.offset.transform(&e.measurement),
-                    r: rotation[i] * e.offset.rotation_matrix(),
+                    r: if with_frame {
+                        rotation[i] * e.offset.rotation_matrix()
+                    } else {
+                        Matrix3::identity()
+                    },
                     omega: e.information,
                     scale: 1.0,
                 });

@@ -384,30 +384,36 @@ pub(crate) struct PositionRelation<const N: usize> {
     pub i: usize,
     pub j: usize,
     pub c: SVector<f64, N>,
+    /// `R`, when the producer was asked for it (`with_frame`); otherwise the identity, unused:
+    /// isotropic information needs no frame, and computing it cost a sine and cosine per 2D
+    /// edge per pass (three passes: 5 % of M3500's start).
     pub r: SMatrix<f64, N, N>,
     pub omega: SMatrix<f64, N, N>,
     pub scale: f64,
 }
 
-/// Solves the position relations that `relations` hands to its sink, one at a time (as
-/// [`solve`]; it is called several times, and must hand the same relations each time: they
-/// are never collected, half a megabyte of fresh, page-faulted memory on M3500). When every `Ω` is
+/// Solves the position relations that `relations(with_frame, sink)` hands to its sink, one at a
+/// time (as [`solve`]; it is called several times, and must hand the same relations each time:
+/// they are never collected, half a megabyte of fresh, page-faulted memory on M3500), their
+/// frames `R` computed only when `with_frame` is true. When every `Ω` is
 /// isotropic (`s I`, as in most simulated and benchmark files) the weight is `scale · s I`
 /// whatever the rotation, the `N` coordinates decouple, and they are `N` right-hand sides of
 /// one scalar system: a 1×1-block factorization (with uniform information the very one of
 /// the 2D angles, [`proportion`]) instead of an `N×N`-block one.
 pub(crate) fn solve_positions<const N: usize>(
     known: &[Option<SVector<f64, N>>],
-    relations: impl Fn(&mut dyn FnMut(PositionRelation<N>)),
+    relations: impl Fn(bool, &mut dyn FnMut(PositionRelation<N>)),
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SVector<f64, N>>, InitError> {
     let mut all_isotropic = true;
-    relations(&mut |r| all_isotropic &= isotropic(&r.omega).is_some());
+    relations(false, &mut |r| {
+        all_isotropic &= isotropic(&r.omega).is_some()
+    });
     if all_isotropic {
         let known: Vec<Option<SMatrix<f64, 1, N>>> =
             known.iter().map(|k| k.map(|x| x.transpose())).collect();
         let scalar = FromFn(|sink: &mut dyn FnMut(&Relation<1, N>)| {
-            relations(&mut |r| {
+            relations(false, &mut |r| {
                 let s = isotropic(&r.omega).expect("checked above");
                 sink(&Relation {
                     i: r.i,
@@ -424,7 +430,7 @@ pub(crate) fn solve_positions<const N: usize>(
             .collect())
     } else {
         let block = FromFn(|sink: &mut dyn FnMut(&Relation<N, 1>)| {
-            relations(&mut |r| {
+            relations(true, &mut |r| {
                 sink(&Relation {
                     i: r.i,
                     j: r.j,
@@ -528,7 +534,7 @@ mod tests {
     ) -> Vec<Vector2<f64>> {
         solve_positions(
             &known(),
-            |sink| relations.iter().for_each(|r| sink(*r)),
+            |_, sink| relations.iter().for_each(|r| sink(*r)),
             preparation,
         )
         .unwrap()

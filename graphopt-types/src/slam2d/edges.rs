@@ -23,6 +23,8 @@ pub struct EdgeSE2 {
     /// Information matrix, tangent order `(x, y, θ)`.
     pub information: Matrix3<f64>,
     inv_measurement: SE2,
+    /// `(sin, cos)` of `inv_measurement`'s angle: computed once, not at every error.
+    inv_sin_cos: (f64, f64),
 }
 
 impl EdgeSE2 {
@@ -33,11 +35,13 @@ impl EdgeSE2 {
         measurement: SE2,
         information: Matrix3<f64>,
     ) -> Self {
+        let inv_measurement = measurement.inverse();
         Self {
             ids: (i, j),
             measurement,
             information,
-            inv_measurement: measurement.inverse(),
+            inv_measurement,
+            inv_sin_cos: inv_measurement.theta.sin_cos(),
         }
     }
 
@@ -48,7 +52,9 @@ impl EdgeSE2 {
             t: a.inverse_transform(&b.t),
             theta: b.theta - a.theta,
         };
-        self.inv_measurement.compose_lifted(&rel).to_vector()
+        self.inv_measurement
+            .compose_lifted_with(self.inv_sin_cos, &rel)
+            .to_vector()
     }
 
     /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2::residual`].
@@ -96,9 +102,13 @@ impl Edge<3, 6> for EdgeSE2 {
             -si, ci, 0.0,
             0.0, 0.0, 1.0,
         );
-        let mut z = Matrix3::identity();
-        z.fixed_view_mut::<2, 2>(0, 0)
-            .copy_from(&self.inv_measurement.rotation());
+        let (sz, cz) = self.inv_sin_cos;
+        #[rustfmt::skip]
+        let z = Matrix3::new(
+            cz, -sz, 0.0,
+            sz, cz, 0.0,
+            0.0, 0.0, 1.0,
+        );
         let mut jac = nalgebra::SMatrix::<f64, 3, 6>::zeros();
         jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(z * ji));
         jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(z * jj));
@@ -193,23 +203,29 @@ pub struct EdgeSE2Prior {
     /// Information matrix.
     pub information: Matrix3<f64>,
     inv_measurement: SE2,
+    /// `(sin, cos)` of `inv_measurement`'s angle: computed once, not at every error.
+    inv_sin_cos: (f64, f64),
 }
 
 impl EdgeSE2Prior {
     /// A pose prior.
     pub fn new(id: VertexId<VertexSE2>, measurement: SE2, information: Matrix3<f64>) -> Self {
+        let inv_measurement = measurement.inverse();
         Self {
             id: (id,),
             measurement,
             information,
-            inv_measurement: measurement.inverse(),
+            inv_measurement,
+            inv_sin_cos: inv_measurement.theta.sin_cos(),
         }
     }
 
     /// The error `t2v(Z⁻¹ X)` with any scalar.
     #[inline(always)]
     pub fn residual<T: Real>(&self, a: &SE2<T>) -> Vector3<T> {
-        self.inv_measurement.compose_lifted(a).to_vector()
+        self.inv_measurement
+            .compose_lifted_with(self.inv_sin_cos, a)
+            .to_vector()
     }
 
     /// The error and its Jacobian by forward-mode autodiff of [`EdgeSE2Prior::residual`].
@@ -235,9 +251,13 @@ impl Edge<3, 3> for EdgeSE2Prior {
         self.residual(a.as_lifted())
     }
     fn linearize(&self, x: (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
-        let mut jac = Matrix3::identity();
-        jac.fixed_view_mut::<2, 2>(0, 0)
-            .copy_from(&self.inv_measurement.rotation());
+        let (s, c) = self.inv_sin_cos;
+        #[rustfmt::skip]
+        let jac = Matrix3::new(
+            c, -s, 0.0,
+            s, c, 0.0,
+            0.0, 0.0, 1.0,
+        );
         (self.error(x), jac)
     }
 }
