@@ -76,14 +76,17 @@ impl BlockSymbolic {
 /// Block column `j` of `L` is stored as one dense column-major panel of `panel_rows[j] × dim[j]`
 /// values: the diagonal block's rows first, then each off-diagonal block's rows.
 pub(crate) struct BlockFactor {
-    /// Dimension and first scalar index of each block.
+    /// Dimension and first scalar index of each block (empty when they share one dimension,
+    /// `uniform`: block `j` then starts at `D j`).
     dim: Vec<usize>,
     start: Vec<usize>,
     /// The blocks of `L` and the targets of the updates.
     sym: Arc<BlockSymbolic>,
-    /// First row of each block within its column's panel.
+    /// First row of each block within its column's panel (empty when `uniform`: block `p` of
+    /// column `j` starts at row `D (p − col_ptr[j])`).
     row_in_panel: Vec<usize>,
-    /// Offset of each panel in `values`, and its number of rows.
+    /// Offset of each panel in `values`, and its number of rows (empty when `uniform`: panel
+    /// `j` starts at `D² col_ptr[j]` and has `D (col_ptr[j + 1] − col_ptr[j])` rows).
     panel_base: Vec<usize>,
     panel_rows: Vec<usize>,
     /// Position in `values` of each entry of `H`'s upper value array, as `u32`: half the fresh
@@ -231,24 +234,42 @@ impl BlockFactor {
             ));
         }
         let nb = pattern.num_blocks();
-        let dim = pattern.block_dim.clone();
-        let start = pattern.block_start.clone();
+        let (dim, start) = (&pattern.block_dim, &pattern.block_start);
+        let uniform = dim.first().copied().filter(|&d| dim.iter().all(|&e| e == d));
         let (col_ptr, rows) = (&sym.col_ptr, &sym.rows);
-        let mut row_in_panel = Vec::with_capacity(rows.len());
-        let mut panel_base = Vec::with_capacity(nb + 1);
-        let mut panel_rows = Vec::with_capacity(nb);
+        // With one block dimension the layout is arithmetic ([`Self::panel`]) and is not
+        // stored: a third of the start's fresh memory in the factor (M3500: 57 pages).
+        let mut row_in_panel = Vec::new();
+        let mut panel_base = Vec::new();
+        let mut panel_rows = Vec::new();
         let mut len = 0;
-        for j in 0..nb {
-            let mut r = 0;
-            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
-                row_in_panel.push(r);
-                r += dim[i];
+        if let Some(d) = uniform {
+            len = d * d * rows.len();
+        } else {
+            row_in_panel.reserve(rows.len());
+            panel_base.reserve(nb + 1);
+            panel_rows.reserve(nb);
+            for j in 0..nb {
+                let mut r = 0;
+                for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
+                    row_in_panel.push(r);
+                    r += dim[i];
+                }
+                panel_base.push(len);
+                panel_rows.push(r);
+                len += r * dim[j];
             }
             panel_base.push(len);
-            panel_rows.push(r);
-            len += r * dim[j];
         }
-        panel_base.push(len);
+        // Where block column `ib`'s panel starts, its rows, and where its block `blk` (an
+        // index into `rows`) starts in it.
+        let base_of = |ib: usize| uniform.map_or_else(|| panel_base[ib], |d| d * d * col_ptr[ib]);
+        let ld_of = |ib: usize| {
+            uniform.map_or_else(|| panel_rows[ib], |d| d * (col_ptr[ib + 1] - col_ptr[ib]))
+        };
+        let row_of = |blk: usize, ib: usize| {
+            uniform.map_or_else(|| row_in_panel[blk], |d| d * (blk - col_ptr[ib]))
+        };
         if u32::try_from(len).is_err() {
             return Err(SolverError::Factorization(
                 "block factor: 2^32 entries or more (the supernodal factorization applies)".into(),
@@ -272,8 +293,8 @@ impl BlockFactor {
                 .iter()
                 .zip(&sym.h_in_l[h0..h1])
             {
-                let dest = panel_base[ib] + row_in_panel[blk as usize];
-                let ld = panel_rows[ib];
+                let dest = base_of(ib) + row_of(blk as usize, ib);
+                let ld = ld_of(ib);
                 for lc in 0..dj {
                     let rows = if ib == jb { lc + 1 } else { dim[ib] };
                     let p0 = pattern.col_ptr[sj + lc] + above;
@@ -292,6 +313,11 @@ impl BlockFactor {
                 }
             }
         }
+        let (dim, start) = if uniform.is_some() {
+            (Vec::new(), Vec::new())
+        } else {
+            (dim.clone(), start.clone())
+        };
         Ok(Self {
             dim,
             start,
@@ -301,11 +327,7 @@ impl BlockFactor {
             panel_rows,
             scatter,
             values: vec![0.0; len],
-            uniform: pattern
-                .block_dim
-                .first()
-                .copied()
-                .filter(|&d| pattern.block_dim.iter().all(|&e| e == d)),
+            uniform,
         })
     }
 
@@ -342,15 +364,15 @@ impl BlockFactor {
     /// code, so the same bits). For the start's 1 × 1 and 2 × 2 systems the per-block work
     /// is a few flops, and the lookups and calls around it were most of the cost.
     fn factor_uniform<const D: usize>(&mut self, epsilon: f64) -> Result<(), SolverError> {
-        let nb = self.dim.len();
         let sym = &*self.sym;
+        let nb = sym.col_ptr.len() - 1;
         for j in 0..nb {
-            let rj = self.panel_rows[j];
-            let (left, right) = self.values.split_at_mut(self.panel_base[j + 1]);
-            let panel = &mut left[self.panel_base[j]..];
+            let rj = D * (sym.col_ptr[j + 1] - sym.col_ptr[j]);
+            let (left, right) = self.values.split_at_mut(D * D * sym.col_ptr[j + 1]);
+            let panel = &mut left[D * D * sym.col_ptr[j]..];
             // Inlined with the constant `D`: unrolled.
             dense_llt(panel, rj, D, epsilon).map_err(|c| SolverError::NotPositiveDefinite {
-                column: Some(self.start[j] + c),
+                column: Some(D * j + c),
             })?;
             solve_lower_transpose_right(panel, rj, D);
             let panel = &*panel;
@@ -360,9 +382,9 @@ impl BlockFactor {
             for a in c0 + 1..c1 {
                 let ia = sym.rows[a];
                 let la = load_block::<D>(panel, rj, D * (a - c0));
-                let base_a = self.panel_base[ia] - self.panel_base[j + 1];
-                let rows_a = self.panel_rows[ia];
                 let first_a = sym.col_ptr[ia];
+                let base_a = D * D * (first_a - sym.col_ptr[j + 1]);
+                let rows_a = D * (sym.col_ptr[ia + 1] - first_a);
                 let target = &mut right[base_a..base_a + rows_a * D];
                 for b in a..c1 {
                     let lb = load_block::<D>(panel, rj, D * (b - c0));
@@ -392,7 +414,7 @@ impl BlockFactor {
     /// instructions per update (callgrind).
     fn factor_scalar(&mut self, epsilon: f64) -> Result<(), SolverError> {
         let sym = &*self.sym;
-        let nb = self.dim.len();
+        let nb = sym.col_ptr.len() - 1;
         debug_assert_eq!(self.values.len(), sym.rows.len());
         for j in 0..nb {
             let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
@@ -400,9 +422,7 @@ impl BlockFactor {
             let column = &mut left[c0..];
             let v = column[0];
             if v.is_nan() || v <= epsilon || v.is_infinite() {
-                return Err(SolverError::NotPositiveDefinite {
-                    column: Some(self.start[j]),
-                });
+                return Err(SolverError::NotPositiveDefinite { column: Some(j) });
             }
             let d = v.sqrt();
             column[0] = d;
@@ -483,10 +503,14 @@ impl BlockFactor {
 
     /// [`solve`](Self::solve) when every block is `D × D`.
     fn solve_uniform<const D: usize>(&self, x: &mut [f64]) {
-        let nb = self.dim.len();
+        let sym = &*self.sym;
+        let nb = sym.col_ptr.len() - 1;
+        let panel_of = |j: usize| {
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            (D * (c1 - c0), &self.values[D * D * c0..D * D * c1])
+        };
         for j in 0..nb {
-            let (rj, s) = (self.panel_rows[j], self.start[j]);
-            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            let ((rj, panel), s) = (panel_of(j), D * j);
             let mut v = [0.0; D];
             v.copy_from_slice(&x[s..s + D]);
             for c in 0..D {
@@ -514,8 +538,7 @@ impl BlockFactor {
             }
         }
         for j in (0..nb).rev() {
-            let (rj, s) = (self.panel_rows[j], self.start[j]);
-            let panel = &self.values[self.panel_base[j]..self.panel_base[j + 1]];
+            let ((rj, panel), s) = (panel_of(j), D * j);
             let mut v = [0.0; D];
             v.copy_from_slice(&x[s..s + D]);
             let c0 = self.sym.col_ptr[j];
@@ -548,7 +571,7 @@ impl BlockFactor {
     /// layout): the same operations as [`solve_uniform`](Self::solve_uniform), the same bits.
     fn solve_scalar(&self, x: &mut [f64]) {
         let sym = &*self.sym;
-        let nb = self.dim.len();
+        let nb = sym.col_ptr.len() - 1;
         for j in 0..nb {
             let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
             let v = x[j] / self.values[c0];
