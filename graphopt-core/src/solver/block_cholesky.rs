@@ -94,8 +94,8 @@ pub(crate) struct BlockFactor {
     /// a factor this sparse never nears 2³² entries (`block_factor_fits` keeps larger ones away).
     scatter: Vec<u32>,
     values: Vec<f64>,
-    /// The common dimension of all blocks, if they share one: then the dense kernels are
-    /// compiled for it (fully unrolled).
+    /// The common dimension of all blocks, if they share one of 1, 2, 3 or 6: then the dense
+    /// kernels are compiled for it (fully unrolled) and the layout is arithmetic.
     uniform: Option<usize>,
 }
 
@@ -235,7 +235,12 @@ impl BlockFactor {
         }
         let nb = pattern.num_blocks();
         let (dim, start) = (&pattern.block_dim, &pattern.block_start);
-        let uniform = dim.first().copied().filter(|&d| dim.iter().all(|&e| e == d));
+        // One block dimension with kernels of its own (`factor`, `solve`); any other takes
+        // the general path, which reads the stored layout.
+        let uniform = dim
+            .first()
+            .copied()
+            .filter(|&d| matches!(d, 1 | 2 | 3 | 6) && dim.iter().all(|&e| e == d));
         let (col_ptr, rows) = (&sym.col_ptr, &sym.rows);
         // With one block dimension the layout is arithmetic ([`Self::panel`]) and is not
         // stored: a third of the start's fresh memory in the factor (M3500: 57 pages).
