@@ -15,6 +15,8 @@
 use std::sync::Arc;
 
 use crate::error::SolverError;
+use nalgebra::SMatrix;
+
 use crate::structure::BlockPattern;
 
 /// The block-level symbolic factor: which blocks `L` has and where each outer-product update
@@ -353,6 +355,11 @@ impl BlockFactor {
         for (&q, &v) in self.scatter.iter().zip(a) {
             self.values[q as usize] = v;
         }
+        self.factor_in_place(epsilon)
+    }
+
+    /// Factors the matrix held in `values` (in `L`'s layout), in place.
+    fn factor_in_place(&mut self, epsilon: f64) -> Result<(), SolverError> {
         match self.uniform {
             Some(1) => self.factor_scalar(epsilon),
             Some(2) => self.factor_uniform::<2>(epsilon),
@@ -649,6 +656,192 @@ impl BlockFactor {
     }
 }
 
+/// A symmetric positive-definite system of `d × d` blocks assembled directly in the storage of
+/// its block factor, on a block symbolic factor computed for another system of the same block
+/// graph (the optimizer's): no pattern of `H`, no values of `H` and no map between the two.
+/// The global start's linear solves use it; their fresh memory is what they cost on small
+/// problems (each new 4 KiB page a fault of about 3 µs here).
+///
+/// ```
+/// use std::sync::Arc;
+/// use graphopt_core::solver::{BlockSystem, SupernodalChoice};
+/// use graphopt_core::{BlockPattern, LinearSolver, SparseCholesky};
+/// // A chain of three 3 × 3 blocks analyzed once; a 1 × 1 system on the same graph.
+/// let mut p = BlockPattern::from_block_adjacency(vec![3; 3], vec![vec![], vec![0], vec![1]]).unwrap();
+/// p.ordered = true; // numbered as it is (no ordering of its own)
+/// let mut s = SparseCholesky::new(SupernodalChoice::Block);
+/// s.analyze(&p).unwrap();
+/// let mut h = BlockSystem::new(&s.block_symbolic().unwrap(), 1).unwrap();
+/// for (i, j) in [(0, 1), (1, 2)] {
+///     h.add(i, i, &[1.0]).unwrap();
+///     h.add(j, j, &[1.0]).unwrap();
+///     h.add(i, j, &[-1.0]).unwrap();
+/// }
+/// h.add(0, 0, &[1.0]).unwrap(); // anchors the chain
+/// h.factor().unwrap();
+/// let mut x = vec![1.0, 0.0, 0.0];
+/// h.solve(&mut x).unwrap();
+/// assert!((x[2] - 1.0).abs() < 1e-12);
+/// ```
+pub struct BlockSystem {
+    factor: BlockFactor,
+    d: usize,
+    factored: bool,
+}
+
+impl BlockSystem {
+    /// A zero system of `d × d` blocks on `symbolic`'s block graph and order; `d` is 1, 2, 3
+    /// or 6 (the dimensions with kernels of their own).
+    pub fn new(symbolic: &Arc<BlockSymbolic>, d: usize) -> Result<Self, SolverError> {
+        if !matches!(d, 1 | 2 | 3 | 6) {
+            return Err(SolverError::Factorization(format!(
+                "block system: no kernels for {d} x {d} blocks (1, 2, 3 or 6)"
+            )));
+        }
+        let len = d * d * symbolic.rows.len();
+        if u32::try_from(len).is_err() {
+            return Err(SolverError::Factorization(
+                "block factor: 2^32 entries or more (the supernodal factorization applies)".into(),
+            ));
+        }
+        Ok(Self {
+            factor: BlockFactor {
+                dim: Vec::new(),
+                start: Vec::new(),
+                sym: Arc::clone(symbolic),
+                row_in_panel: Vec::new(),
+                panel_base: Vec::new(),
+                panel_rows: Vec::new(),
+                scatter: Vec::new(),
+                values: vec![0.0; len],
+                uniform: Some(d),
+            },
+            d,
+            factored: false,
+        })
+    }
+
+    /// Number of blocks (rows and columns of blocks).
+    pub fn num_blocks(&self) -> usize {
+        self.factor.sym.col_ptr.len() - 1
+    }
+
+    /// The block dimension `d`.
+    pub fn block_dim(&self) -> usize {
+        self.d
+    }
+
+    /// Sets every entry to zero (a factorization is forgotten).
+    pub fn clear(&mut self) {
+        self.factor.values.iter_mut().for_each(|v| *v = 0.0);
+        self.factored = false;
+    }
+
+    /// Adds `m` (`d × d`, column-major) to block `(i, j)` of the symmetric matrix, and so `mᵀ`
+    /// to block `(j, i)`; on the diagonal (`i = j`) `m` must be symmetric and its upper
+    /// triangle is used (as [`BlockPattern`]'s upper values: a product `Jᵀ W J` rounded
+    /// asymmetrically then gives the same bits as assembling `H` and factoring it). Fails when the pair is not a block of the factor's pattern (not a
+    /// block of the graph the symbolic factor was computed for, nor fill).
+    pub fn add(&mut self, i: usize, j: usize, m: &[f64]) -> Result<(), SolverError> {
+        let d = self.d;
+        if m.len() != d * d {
+            return Err(SolverError::Factorization(format!(
+                "block system: {} values for a {d} x {d} block",
+                m.len()
+            )));
+        }
+        match d {
+            1 => self.add_block(i, j, &SMatrix::<f64, 1, 1>::from_column_slice(m)),
+            2 => self.add_block(i, j, &SMatrix::<f64, 2, 2>::from_column_slice(m)),
+            3 => self.add_block(i, j, &SMatrix::<f64, 3, 3>::from_column_slice(m)),
+            _ => self.add_block(i, j, &SMatrix::<f64, 6, 6>::from_column_slice(m)),
+        }
+    }
+
+    /// [`add`](Self::add) of a fixed-size block (`D` must be the system's block dimension):
+    /// unrolled, for assembly loops.
+    #[inline]
+    pub fn add_block<const D: usize>(
+        &mut self,
+        i: usize,
+        j: usize,
+        m: &SMatrix<f64, D, D>,
+    ) -> Result<(), SolverError> {
+        let sym = &*self.factor.sym;
+        let nb = sym.col_ptr.len() - 1;
+        if D != self.d || i >= nb || j >= nb {
+            return Err(SolverError::Factorization(format!(
+                "block system: block ({i}, {j}) of {D} x {D} in a {nb}-block system of {} x {}",
+                self.d, self.d
+            )));
+        }
+        // L holds the lower triangle: block (max, min) of H, m or mᵀ.
+        let (row, col, transposed) = if i > j { (i, j, false) } else { (j, i, true) };
+        let (c0, c1) = (sym.col_ptr[col], sym.col_ptr[col + 1]);
+        let p = if row == col {
+            c0
+        } else {
+            match sym.rows[c0 + 1..c1].binary_search(&row) {
+                Ok(k) => c0 + 1 + k,
+                Err(_) => {
+                    return Err(SolverError::Factorization(format!(
+                        "block system: block ({i}, {j}) is not in the factor's pattern"
+                    )))
+                }
+            }
+        };
+        let ld = D * (c1 - c0);
+        let base = D * D * c0 + D * (p - c0);
+        let values = &mut self.factor.values[base..];
+        for c in 0..D {
+            let first = if row == col { c } else { 0 };
+            let column = &mut values[c * ld..c * ld + D];
+            for (r, x) in column.iter_mut().enumerate().skip(first) {
+                // Entry (r, c) of L's block (row, col): m[r, c], or m[c, r] when transposed.
+                *x += if transposed { m[(c, r)] } else { m[(r, c)] };
+            }
+        }
+        self.factored = false;
+        Ok(())
+    }
+
+    /// Factors the assembled matrix in place (its values are then the factor's). A pivot at or
+    /// below [`PIVOT_TOLERANCE`](super::PIVOT_TOLERANCE) times the largest diagonal entry
+    /// fails, as in [`SparseCholesky`](super::SparseCholesky).
+    pub fn factor(&mut self) -> Result<(), SolverError> {
+        let (d, sym) = (self.d, &*self.factor.sym);
+        let mut max_diag = 0.0f64;
+        for j in 0..sym.col_ptr.len() - 1 {
+            let (c0, c1) = (sym.col_ptr[j], sym.col_ptr[j + 1]);
+            let (base, ld) = (d * d * c0, d * (c1 - c0));
+            for c in 0..d {
+                max_diag = max_diag.max(self.factor.values[base + c * ld + c].abs());
+            }
+        }
+        let epsilon = super::PIVOT_TOLERANCE * max_diag.max(f64::MIN_POSITIVE);
+        self.factored = false;
+        self.factor.factor_in_place(epsilon)?;
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Overwrites `x` with `H⁻¹ x` (after [`factor`](Self::factor)).
+    pub fn solve(&self, x: &mut [f64]) -> Result<(), SolverError> {
+        if !self.factored {
+            return Err(SolverError::NotFactored);
+        }
+        if x.len() != self.d * self.num_blocks() {
+            return Err(SolverError::Factorization(format!(
+                "block system: a right-hand side of {} entries for {} unknowns",
+                x.len(),
+                self.d * self.num_blocks()
+            )));
+        }
+        self.factor.solve(x);
+        Ok(())
+    }
+}
+
 /// Block `(row0.., 0..D)` of a column-major panel with `ld` rows, as columns.
 #[inline(always)]
 fn load_block<const D: usize>(panel: &[f64], ld: usize, row0: usize) -> [[f64; D]; D] {
@@ -811,6 +1004,67 @@ mod tests {
             Err(SolverError::NotPositiveDefinite { column: Some(c) }) => assert!(c <= 17),
             other => panic!("expected a non-positive pivot, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_block_system_assembled_in_place_solves_like_dense_cholesky() {
+        for d in [1, 2, 3, 6] {
+            let (p, values) = random_system(&[d; 30], 40, 20 + d as u64);
+            let f = BlockFactor::new(&p, ordering::factor_pattern(&p, None).unwrap()).unwrap();
+            let h = DenseCholesky::densify(&p, &values);
+            let mut sys = BlockSystem::new(f.symbolic(), d).unwrap();
+            assert_eq!((sys.num_blocks(), sys.block_dim()), (30, d));
+            let mut x = vec![1.0; 30 * d];
+            assert!(matches!(sys.solve(&mut x), Err(SolverError::NotFactored)));
+            // Every block of the pattern, each pair added as (J, I) or (I, J) in turn.
+            for jb in 0..30 {
+                for &ib in &p.block_row_idx[p.block_col_ptr[jb]..p.block_col_ptr[jb + 1]] {
+                    let (r, c) = if (ib + jb) % 2 == 0 {
+                        (ib, jb)
+                    } else {
+                        (jb, ib)
+                    };
+                    let m: Vec<f64> = (0..d * d)
+                        .map(|k| h[(r * d + k % d, c * d + k / d)])
+                        .collect();
+                    sys.add(r, c, &m).unwrap();
+                }
+            }
+            sys.factor().unwrap();
+            let rhs: Vec<f64> = (0..30 * d).map(|i| (i as f64 * 0.37).sin()).collect();
+            let mut x = rhs.clone();
+            sys.solve(&mut x).unwrap();
+            let r = &h * nalgebra::DVector::from_column_slice(&x)
+                - nalgebra::DVector::from_column_slice(&rhs);
+            assert!(r.norm() < 1e-10, "d = {d}: residual {}", r.norm());
+            // Cleared, it holds zeros again: no positive pivot.
+            sys.clear();
+            assert!(sys.factor().is_err());
+        }
+    }
+
+    #[test]
+    fn a_block_system_refuses_what_its_pattern_lacks() {
+        let (p, _) = random_system(&[2; 12], 0, 4);
+        let f = BlockFactor::new(&p, ordering::factor_pattern(&p, None).unwrap()).unwrap();
+        assert!(
+            BlockSystem::new(f.symbolic(), 4).is_err(),
+            "no 4 x 4 kernels"
+        );
+        let mut sys = BlockSystem::new(f.symbolic(), 2).unwrap();
+        // A chain: blocks 0 and 11 are neither neighbours nor fill.
+        let (a, b) = (p.block_row_idx[p.block_col_ptr[1]], 1);
+        assert!(sys.add(a, b, &[1.0; 4]).is_ok());
+        let far = (0..12)
+            .find(|&k| {
+                f.sym.rows[f.sym.col_ptr[0]..f.sym.col_ptr[1]]
+                    .binary_search(&k)
+                    .is_err()
+            })
+            .unwrap();
+        assert!(sys.add(0, far, &[1.0; 4]).is_err());
+        assert!(sys.add(0, 12, &[1.0; 4]).is_err(), "out of range");
+        assert!(sys.add(0, 0, &[1.0; 3]).is_err(), "wrong block size");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! Only slices and index arrays cross this seam.
 
 mod block_cholesky;
-pub use block_cholesky::BlockSymbolic;
+pub use block_cholesky::{BlockSymbolic, BlockSystem};
 mod cholesky;
 mod dense;
 pub mod ordering;

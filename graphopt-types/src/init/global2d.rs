@@ -20,11 +20,33 @@ use std::f64::consts::PI;
 use graphopt_core::Graph;
 use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
 
-use super::linear::{solve, solve_positions, PositionRelation, Preparation, Relation};
+use super::linear::{isotropic, solve, solve_positions, PositionRelation, Preparation, Relation};
 use super::spanning_tree::{tree, Families, LinkKind};
 use super::{Analysis, InitError};
 use crate::se2::SE2;
 use crate::slam2d::{EdgeSE2, EdgeSE2PointXY, VertexPointXY, VertexSE2};
+
+/// Whether numbers seen so far are one multiple: none seen yet, all `c` (to rounding: within
+/// `1e-12` relative), or not.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Multiple {
+    Unknown,
+    Is(f64),
+    None,
+}
+
+impl Multiple {
+    /// After also seeing `x` (`None`: not a number that could be one).
+    fn and(self, x: Option<f64>) -> Self {
+        match (self, x) {
+            (_, None) | (Multiple::None, _) => Multiple::None,
+            (_, Some(x)) if !(x.is_finite() && x > 0.0) => Multiple::None,
+            (Multiple::Unknown, Some(x)) => Multiple::Is(x),
+            (Multiple::Is(c), Some(x)) if (x - c).abs() <= 1e-12 * x.max(c) => Multiple::Is(c),
+            (Multiple::Is(_), Some(_)) => Multiple::None,
+        }
+    }
+}
 
 /// What a vertex is, for the 2D initialization: a pose or a landmark (with its index in its
 /// type's store), or another type (reached through no 2D edge).
@@ -115,6 +137,9 @@ pub(crate) fn global_2d_ordered(
         }
     }
     let mut relations = Vec::with_capacity(edges.len());
+    // Whether the positions' matrix will be a multiple `c` of the angles' (see below): every
+    // edge in both, its isotropic translation weight `c` times its angle weight.
+    let mut multiple = Multiple::Unknown;
     for e in edges {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
         if !(t.reached[i] && t.reached[j]) {
@@ -126,7 +151,10 @@ pub(crate) fn global_2d_ordered(
             Some(cov) if cov[(2, 2)] > 0.0 => 1.0 / cov[(2, 2)],
             _ => e.information[(2, 2)],
         };
+        let s = isotropic(&e.information.fixed_view::<2, 2>(0, 0).into_owned());
+        multiple = multiple.and(s.map(|s| s / w));
         if !(w.is_finite() && w > 0.0) {
+            multiple = Multiple::None;
             continue;
         }
         relations.push(Relation {
@@ -140,7 +168,7 @@ pub(crate) fn global_2d_ordered(
     // The position solve reuses the angles' AMD order when it has the same unknowns and pairs
     // (pose graphs without landmarks).
     let mut prepared = Preparation::new(analysis);
-    let theta: Vec<f64> = solve(&angle_known, relations.as_slice(), &mut prepared)?
+    let theta: Vec<f64> = solve(&angle_known[..], relations.as_slice(), &mut prepared)?
         .iter()
         .map(|x| x[0])
         .collect();
@@ -161,6 +189,16 @@ pub(crate) fn global_2d_ordered(
         };
     }
     let landmarks = graph.edges_of::<EdgeSE2PointXY, 2, 5>();
+    // With the same edges and unknowns (no landmark placed) and weights in one proportion
+    // (uniform information, as in simulated worlds), the positions' isotropic system is `c`
+    // times the angles': their factorization serves (`next_is_multiple`), as it did when the
+    // two matrices were compared entry by entry, without keeping the angles' matrix.
+    let landmark_placed = landmarks
+        .iter()
+        .any(|e| t.reached[e.ids.0.index()] && t.reached[e.ids.1.index()]);
+    if let (Multiple::Is(c), false) = (multiple, landmark_placed) {
+        prepared.next_is_multiple(c);
+    }
     let relations = |with_frame: bool, sink: &mut dyn FnMut(PositionRelation<2>)| {
         for e in edges {
             let (i, j) = (e.ids.0.index(), e.ids.1.index());

@@ -222,7 +222,11 @@ fn global_3d_impl(
             })
             .collect()
     };
-    let relaxed = solve(&rot_known, &RotationalRelations(&relations), &mut prepared)?;
+    let relaxed = solve(
+        &rot_known[..],
+        &RotationalRelations(&relations),
+        &mut prepared,
+    )?;
     let mut rotation = rotations(graph, &relaxed);
     let mut weights = vec![1.0; graph.num_edges()];
     let mut stages = 0;
@@ -250,7 +254,11 @@ fn global_3d_impl(
                     rw[r] = weight_with(GncLoss::Tls, GncSchedule::Linear, s[r], c2, mu);
                     relations[r].w = base[r] * rw[r];
                 }
-                let relaxed = solve(&rot_known, &RotationalRelations(&relations), &mut prepared)?;
+                let relaxed = solve(
+                    &rot_known[..],
+                    &RotationalRelations(&relations),
+                    &mut prepared,
+                )?;
                 rotation = rotations(graph, &relaxed);
                 residuals(&relations, &rotation, &mut s);
                 let cost: f64 = (0..s.len()).map(|r| rw[r] * s[r]).sum();

@@ -10,8 +10,8 @@
 use std::sync::Arc;
 
 use graphopt_core::solver::ordering::amd_order;
-use graphopt_core::solver::BlockSymbolic;
-use graphopt_core::{BlockPattern, LinearSolver, SparseCholesky};
+use graphopt_core::solver::{BlockSymbolic, BlockSystem};
+use graphopt_core::{BlockPattern, LinearSolver, SolverError, SparseCholesky};
 use nalgebra::{SMatrix, SVector};
 
 use super::{Analysis, InitError};
@@ -45,6 +45,36 @@ impl<const N: usize, const K: usize> Relations<N, K> for [Relation<N, K>] {
     }
 }
 
+/// The known values of the nodes of one solve, `None` for an unknown: a slice of them, or a
+/// view of another solve's (the positions as rows, [`Rows`]) that costs no copy.
+pub(crate) trait Known<const N: usize, const K: usize> {
+    /// Number of nodes.
+    fn len(&self) -> usize;
+    /// Node `v`'s known value, if it has one.
+    fn get(&self, v: usize) -> Option<SMatrix<f64, N, K>>;
+}
+
+impl<const N: usize, const K: usize> Known<N, K> for [Option<SMatrix<f64, N, K>>] {
+    fn len(&self) -> usize {
+        <[_]>::len(self)
+    }
+    fn get(&self, v: usize) -> Option<SMatrix<f64, N, K>> {
+        self[v]
+    }
+}
+
+/// Known `N`-vectors seen as `1 × N` rows (the scalar position solve's `N` right-hand sides).
+struct Rows<'a, const N: usize>(&'a [Option<SVector<f64, N>>]);
+
+impl<const N: usize> Known<1, N> for Rows<'_, N> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn get(&self, v: usize) -> Option<SMatrix<f64, 1, N>> {
+        self.0[v].map(|x| x.transpose())
+    }
+}
+
 /// Relations made by a function that hands each to its sink.
 pub(crate) struct FromFn<F>(pub F);
 
@@ -63,6 +93,9 @@ pub(crate) struct Preparation<'a> {
     /// The optimizer's order and block symbolic factor ([`Analysis`]), if given.
     analysis: Option<Analysis<'a>>,
     prepared: Option<Prepared>,
+    /// `c` when the next solve's matrix is `c` times the one factored last
+    /// ([`next_is_multiple`](Self::next_is_multiple)).
+    multiple: Option<f64>,
 }
 
 impl<'a> Preparation<'a> {
@@ -71,8 +104,29 @@ impl<'a> Preparation<'a> {
         Self {
             analysis: analysis.copied(),
             prepared: None,
+            multiple: None,
         }
     }
+
+    /// Tells the next [`solve`] that its matrix is `c > 0` times the one factored last (the
+    /// caller knows it from the relations' weights: the 2D start's positions after its angles,
+    /// with uniform information): it then assembles only its right-hand sides and solves with
+    /// that factorization, `c H x = b` being `H (c x) = b`. Ignored when that solve's unknowns
+    /// or block size are not those of the last one.
+    pub(crate) fn next_is_multiple(&mut self, c: f64) {
+        self.multiple = (c.is_finite() && c > 0.0).then_some(c);
+    }
+}
+
+/// The factorization a preparation holds.
+enum Factor {
+    /// On the optimizer's block symbolic factor, the matrix assembled in place.
+    Shared(BlockSystem),
+    /// On a pattern of its own.
+    Own {
+        pattern: BlockPattern,
+        solver: SparseCholesky,
+    },
 }
 
 /// The unknowns numbered in a fill-reducing order, their pattern and its symbolic analysis:
@@ -84,14 +138,17 @@ struct Prepared {
     unknown: Vec<bool>,
     dim: usize,
     block: Vec<usize>,
-    pattern: BlockPattern,
-    solver: SparseCholesky,
+    /// Number of unknown blocks.
+    blocks: usize,
+    factor: Factor,
     /// The related pairs of unknowns, in their first numbering, and the AMD order of them
     /// (both empty on the optimizer's block graph, [`Prepared::on_analysis`]).
     pairs: Vec<(usize, usize)>,
     order: Vec<usize>,
-    /// The values `solver` holds the factorization of (empty before the first).
-    factored: Vec<f64>,
+    /// Whether `factor` holds a factorization (of the last solve's matrix).
+    factored: bool,
+    /// Factorizations made (for tests).
+    factorizations: usize,
 }
 
 impl Prepared {
@@ -177,11 +234,12 @@ impl Prepared {
             unknown,
             dim: N,
             block,
-            pattern,
-            solver,
+            blocks: nb,
+            factor: Factor::Own { pattern, solver },
             pairs,
             order,
-            factored: Vec::new(),
+            factored: false,
+            factorizations: 0,
         })
     }
 }
@@ -189,13 +247,15 @@ impl Prepared {
 impl Prepared {
     /// The preparation on the optimizer's block graph, when the unknowns are exactly the
     /// vertices `rank` ranks (its blocks, numbered as it numbers them) and every relation
-    /// between two of them is a block of its pattern (`symbolic`'s): the pattern is then
-    /// expanded from the optimizer's block pattern as it is, without collecting, sorting and
-    /// deduplicating the relations' pairs, and the factor laid out on its symbolic factor.
+    /// between two of them is a block of its pattern (`symbolic`'s): the matrix is then
+    /// assembled directly in a factor laid out on that symbolic factor ([`BlockSystem`]),
+    /// without collecting, sorting and deduplicating the relations' pairs, and with no
+    /// pattern, values or scatter map of its own (on parking-garage about 350 fresh pages).
     /// Blocks of the pattern no relation fills (an edge left out here) hold zeros, which the
-    /// factorization carries exactly. `None` when the unknowns or the pairs differ (then the
-    /// unknowns are numbered and their pattern built from the relations, [`Prepared::new`]).
-    /// The returned `unknown` is empty: the caller moves its own in.
+    /// factorization carries exactly. `None` when the unknowns or the pairs differ, or the
+    /// block size has no kernels of its own (then the unknowns are numbered and their
+    /// pattern built from the relations, [`Prepared::new`]). The returned `unknown` is
+    /// empty: the caller moves its own in.
     fn on_analysis<const N: usize, const K: usize>(
         unknown: &[bool],
         relations: &(impl Relations<N, K> + ?Sized),
@@ -238,21 +298,19 @@ impl Prepared {
         if !related {
             return Ok(None);
         }
-        let mut pattern =
-            BlockPattern::from_block_pattern(vec![N; nb], col_ptr.to_vec(), row_idx.to_vec())?;
-        pattern.ordered = true;
-        pattern.orderings_tried = 1;
-        let mut solver = SparseCholesky::default();
-        solver.analyze_sharing(&pattern, symbolic)?;
+        let Ok(system) = BlockSystem::new(symbolic, N) else {
+            return Ok(None);
+        };
         Ok(Some(Self {
             unknown: Vec::new(),
             dim: N,
             block,
-            pattern,
-            solver,
+            blocks: nb,
+            factor: Factor::Shared(system),
             pairs: Vec::new(),
             order: Vec::new(),
-            factored: Vec::new(),
+            factored: false,
+            factorizations: 0,
         }))
     }
 }
@@ -262,18 +320,18 @@ impl Prepared {
 /// ones unchanged). Fails if the unknowns are not determined (a singular `H`). `preparation`
 /// keeps the ordering and analysis for the next solve over the same unknowns.
 pub(crate) fn solve<const N: usize, const K: usize>(
-    known: &[Option<SMatrix<f64, N, K>>],
+    known: &(impl Known<N, K> + ?Sized),
     relations: &(impl Relations<N, K> + ?Sized),
     preparation: &mut Preparation<'_>,
 ) -> Result<Vec<SMatrix<f64, N, K>>, InitError> {
     let rank = preparation.analysis.map(|a| a.rank);
     let symbolic = preparation.analysis.and_then(|a| a.block_symbolic);
+    let multiple = preparation.multiple.take();
     let prepared = &mut preparation.prepared;
-    let mut out: Vec<SMatrix<f64, N, K>> = known
-        .iter()
-        .map(|k| k.unwrap_or_else(SMatrix::zeros))
+    let mut out: Vec<SMatrix<f64, N, K>> = (0..known.len())
+        .map(|v| known.get(v).unwrap_or_else(SMatrix::zeros))
         .collect();
-    let unknown: Vec<bool> = known.iter().map(Option::is_none).collect();
+    let unknown: Vec<bool> = (0..known.len()).map(|v| known.get(v).is_none()).collect();
     if !unknown.iter().any(|&u| u) {
         return Ok(out);
     }
@@ -290,21 +348,32 @@ pub(crate) fn solve<const N: usize, const K: usize>(
         )?);
     }
     let p = prepared.as_mut().expect("prepared above");
-    let (pattern, block) = (&p.pattern, &p.block);
-    let mut values = vec![0.0; pattern.nnz()];
-    let dim = pattern.dim();
+    // A multiple of the matrix factored last keeps that factorization (see
+    // `Preparation::next_is_multiple`): only the right-hand sides are assembled.
+    let reuse = multiple.filter(|_| p.factored && p.dim == N);
+    let dim = p.blocks * N;
+    let block = &p.block;
+    let mut values = match (&mut p.factor, reuse) {
+        (_, Some(_)) => Vec::new(),
+        (Factor::Shared(system), None) => {
+            system.clear();
+            Vec::new()
+        }
+        (Factor::Own { pattern, .. }, None) => vec![0.0; pattern.nnz()],
+    };
     let mut rhs = vec![0.0; dim * K];
     let identity = SMatrix::<f64, N, N>::identity();
+    let mut failed: Option<SolverError> = None;
     relations.each(&mut |r| {
         let ji = -r.a;
         let mut c = r.c;
         let mut terms: [(usize, SMatrix<f64, N, N>); 2] =
             [(usize::MAX, ji), (usize::MAX, identity)];
-        match known[r.i] {
+        match known.get(r.i) {
             Some(x) => c -= ji * x,
             None => terms[0].0 = block[r.i],
         }
-        match known[r.j] {
+        match known.get(r.j) {
             Some(x) => c -= x,
             None => terms[1].0 = block[r.j],
         }
@@ -319,27 +388,47 @@ pub(crate) fn solve<const N: usize, const K: usize>(
                     rhs[col * dim + ba * N + k] += g[(k, col)];
                 }
             }
+            if reuse.is_some() {
+                continue;
+            }
             for &(bb, jb) in &terms {
                 if bb == usize::MAX || bb < ba {
                     continue;
                 }
-                add_block(pattern, &mut values, ba, bb, &(jtw * jb));
+                let m = jtw * jb;
+                match &mut p.factor {
+                    Factor::Shared(system) => {
+                        if let Err(e) = system.add_block(ba, bb, &m) {
+                            failed.get_or_insert(e);
+                        }
+                    }
+                    Factor::Own { pattern, .. } => add_block(pattern, &mut values, ba, bb, &m),
+                }
             }
         }
     });
-    // A matrix that is a multiple of the one factored last (the 2D start's position system,
-    // isotropic, after its angle system: often the same weights) needs no factorization:
-    // `c H x = b` is `H (c x) = b`.
-    let scale = match proportion(&p.factored, &values) {
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    let scale = match reuse {
         Some(c) => 1.0 / c,
         None => {
-            p.solver.factor(pattern, &values)?;
-            p.factored = values;
+            p.factored = false;
+            match &mut p.factor {
+                Factor::Shared(system) => system.factor()?,
+                Factor::Own { pattern, solver } => solver.factor(pattern, &values)?,
+            }
+            p.factored = true;
+            p.factorizations += 1;
             1.0
         }
     };
+    drop(values);
     for col in rhs.chunks_mut(dim) {
-        p.solver.solve(col)?;
+        match &mut p.factor {
+            Factor::Shared(system) => system.solve(col)?,
+            Factor::Own { solver, .. } => solver.solve(col)?,
+        }
         if scale != 1.0 {
             col.iter_mut().for_each(|x| *x *= scale);
         }
@@ -352,26 +441,8 @@ pub(crate) fn solve<const N: usize, const K: usize>(
     Ok(out)
 }
 
-/// `c > 0` such that `values = c · factored` to rounding (each entry within `1e-12` of its
-/// size), if there is one.
-fn proportion(factored: &[f64], values: &[f64]) -> Option<f64> {
-    if factored.len() != values.len() {
-        return None;
-    }
-    let (k, &f) = factored.iter().enumerate().find(|(_, f)| **f != 0.0)?;
-    let c = values[k] / f;
-    if !(c.is_finite() && c > 0.0) {
-        return None;
-    }
-    factored
-        .iter()
-        .zip(values)
-        .all(|(&f, &v)| (v - c * f).abs() <= 1e-12 * v.abs().max((c * f).abs()))
-        .then_some(c)
-}
-
 /// `s` if `m = s I` exactly (`s ≥ 0`, finite).
-fn isotropic<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<f64> {
+pub(crate) fn isotropic<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<f64> {
     let s = m[(0, 0)];
     let diagonal = (0..N).all(|r| (0..N).all(|c| m[(r, c)] == if r == c { s } else { 0.0 }));
     (diagonal && s.is_finite() && s >= 0.0).then_some(s)
@@ -399,7 +470,7 @@ pub(crate) struct PositionRelation<const N: usize> {
 /// isotropic (`s I`, as in most simulated and benchmark files) the weight is `scale · s I`
 /// whatever the rotation, the `N` coordinates decouple, and they are `N` right-hand sides of
 /// one scalar system: a 1×1-block factorization (with uniform information the very one of
-/// the 2D angles, [`proportion`]) instead of an `N×N`-block one.
+/// the 2D angles, [`Preparation::next_is_multiple`]) instead of an `N×N`-block one.
 pub(crate) fn solve_positions<const N: usize>(
     known: &[Option<SVector<f64, N>>],
     relations: impl Fn(bool, &mut dyn FnMut(PositionRelation<N>)),
@@ -410,8 +481,6 @@ pub(crate) fn solve_positions<const N: usize>(
         all_isotropic &= isotropic(&r.omega).is_some()
     });
     if all_isotropic {
-        let known: Vec<Option<SMatrix<f64, 1, N>>> =
-            known.iter().map(|k| k.map(|x| x.transpose())).collect();
         let scalar = FromFn(|sink: &mut dyn FnMut(&Relation<1, N>)| {
             relations(false, &mut |r| {
                 let s = isotropic(&r.omega).expect("checked above");
@@ -424,8 +493,9 @@ pub(crate) fn solve_positions<const N: usize>(
                 })
             })
         });
-        Ok(solve(&known, &scalar, preparation)?
-            .iter()
+        // In place: a row and a column of `N` values have the same layout.
+        Ok(solve(&Rows(known), &scalar, preparation)?
+            .into_iter()
             .map(|x| x.transpose())
             .collect())
     } else {
@@ -524,7 +594,12 @@ mod tests {
                 w: r.r * r.omega * r.r.transpose() * r.scale,
             })
             .collect();
-        solve(&known(), relations.as_slice(), &mut Preparation::new(None)).unwrap()
+        solve(
+            &known()[..],
+            relations.as_slice(),
+            &mut Preparation::new(None),
+        )
+        .unwrap()
     }
 
     /// [`solve_positions`] of the relations, node 0 known.
@@ -569,31 +644,73 @@ mod tests {
         assert_close(&x, &general(&relations));
     }
 
+    fn factorizations(preparation: &Preparation<'_>) -> usize {
+        preparation.prepared.as_ref().unwrap().factorizations
+    }
+
     #[test]
     fn a_multiple_of_the_factored_matrix_reuses_its_factorization() {
         let mut preparation = Preparation::new(None);
         let first = ring(|_| 1.0);
         solve_ring(&first, &mut preparation);
-        let factored = preparation.prepared.as_ref().unwrap().factored.clone();
-        // Three times the weights: the same factorization, the solution of the new system.
+        assert_eq!(factorizations(&preparation), 1);
+        // Three times the weights, said so: the same factorization, the new system's solution.
         let second = ring(|_| 3.0);
+        preparation.next_is_multiple(3.0);
         let x = solve_ring(&second, &mut preparation);
-        assert_eq!(preparation.prepared.as_ref().unwrap().factored, factored);
+        assert_eq!(factorizations(&preparation), 1);
         assert_close(&x, &general(&second));
-        // Weights not proportional: factored anew.
+        // Not said: factored anew (the hint holds for one solve only).
         let third = ring(|k| 1.0 + k as f64);
         let x = solve_ring(&third, &mut preparation);
-        assert_ne!(preparation.prepared.as_ref().unwrap().factored, factored);
+        assert_eq!(factorizations(&preparation), 2);
         assert_close(&x, &general(&third));
+        // A hint for a solve of another block size is ignored: the anisotropic 2 × 2 system.
+        let mut fourth = ring(|_| 1.0);
+        fourth[2].omega[(1, 1)] = 7.0;
+        preparation.next_is_multiple(2.0);
+        let x = solve_ring(&fourth, &mut preparation);
+        assert_close(&x, &general(&fourth));
+        // Nor is a hint that is no multiple.
+        preparation.next_is_multiple(-1.0);
+        assert_eq!(preparation.multiple, None);
     }
 
     #[test]
-    fn proportion_is_exact_to_rounding_only() {
-        let a = [1.0, 0.0, -2.0, 4.0];
-        assert_eq!(proportion(&a, &[2.0, 0.0, -4.0, 8.0]), Some(2.0));
-        assert_eq!(proportion(&a, &[2.0, 0.0, -4.0, 8.000001]), None);
-        assert_eq!(proportion(&a, &[2.0, 1e-300, -4.0, 8.0]), None);
-        assert_eq!(proportion(&a, &[-1.0, 0.0, 2.0, -4.0]), None, "negative");
-        assert_eq!(proportion(&[], &[]), None, "nothing factored");
+    fn on_the_optimizers_symbolic_factor_the_system_is_assembled_in_place() {
+        use graphopt_core::solver::SupernodalChoice;
+        // The ring's unknowns 1..=5 as blocks 0..=4 of a 3 × 3-block system, as the optimizer
+        // would have analyzed it (node 0 is known: outside the order).
+        let mut adj = vec![Vec::new(); 5];
+        for &(i, j) in &[(1, 2), (2, 3), (3, 4), (4, 5), (1, 4), (2, 5)] {
+            let (a, b): (usize, usize) = (i - 1, j - 1);
+            adj[a.max(b)].push(a.min(b));
+        }
+        let mut pattern = BlockPattern::from_block_adjacency(vec![3; 5], adj).unwrap();
+        pattern.ordered = true;
+        let mut solver = SparseCholesky::new(SupernodalChoice::Block);
+        solver.analyze(&pattern).unwrap();
+        let symbolic = solver.block_symbolic().expect("a block factor");
+        let rank: Vec<u32> = (0..6)
+            .map(|v| if v == 0 { u32::MAX } else { v - 1 })
+            .collect();
+        let analysis = Analysis {
+            rank: &rank,
+            block_symbolic: Some(&symbolic),
+        };
+        for relations in [ring(|_| 1.0), {
+            let mut r = ring(|k| 1.0 + k as f64);
+            r[4].omega[(0, 1)] = 0.5;
+            r[4].omega[(1, 0)] = 0.5;
+            r
+        }] {
+            let mut preparation = Preparation::new(Some(&analysis));
+            let x = solve_ring(&relations, &mut preparation);
+            assert!(matches!(
+                preparation.prepared.as_ref().unwrap().factor,
+                Factor::Shared(_)
+            ));
+            assert_close(&x, &general(&relations));
+        }
     }
 }
