@@ -32,30 +32,41 @@ use super::{Analysis, InitError};
 use crate::se3::SE3;
 use crate::slam3d::{EdgeSE3, EdgeSE3PointXYZ, VertexPointXYZ, VertexSE3};
 
-/// A rotation relation `Rⱼᵀ = R_zᵀ Rᵢᵀ` (`a = R_zᵀ`) with the isotropic weight `w`, kept
-/// compact (96 bytes where a [`Relation`] with its zero `c` and diagonal `W` is 232: on
-/// parking-garage 0.85 MB less fresh memory) and handed to the solve as relations on the fly.
-struct Rotational {
-    i: usize,
-    j: usize,
-    a: Matrix3<f64>,
-    w: f64,
+/// The rotation relations `Rⱼᵀ = R_zᵀ Rᵢᵀ` with isotropic weights, made on the fly from the
+/// `EdgeSE3`s whose two poses the tree reached (in edge order; the `r`-th such edge has weight
+/// `w[r]`): collected, even as 96-byte records, they were parking-garage's largest fresh
+/// memory in the start (0.6 MB, 147 page faults of about 3 µs).
+struct RotationalRelations<'a> {
+    edges: &'a [EdgeSE3],
+    reached: &'a [bool],
+    w: &'a [f64],
 }
 
-/// The relations of the rotational ones, made on the fly.
-struct RotationalRelations<'a>(&'a [Rotational]);
+impl RotationalRelations<'_> {
+    /// Calls `f(r, i, j, R_zᵀ)` for the `r`-th relation, in order.
+    fn each_pair(&self, f: &mut dyn FnMut(usize, usize, usize, Matrix3<f64>)) {
+        let mut r = 0;
+        for e in self.edges {
+            let (i, j) = (e.ids.0.index(), e.ids.1.index());
+            if self.reached[i] && self.reached[j] {
+                f(r, i, j, e.measurement.rotation_matrix().transpose());
+                r += 1;
+            }
+        }
+    }
+}
 
 impl Relations<3, 3> for RotationalRelations<'_> {
     fn each(&self, f: &mut dyn FnMut(&Relation<3, 3>)) {
-        for r in self.0 {
+        self.each_pair(&mut |r, i, j, a| {
             f(&Relation {
-                i: r.i,
-                j: r.j,
-                a: r.a,
+                i,
+                j,
+                a,
                 c: Matrix3::zeros(),
-                w: Matrix3::from_diagonal_element(r.w),
+                w: Matrix3::from_diagonal_element(self.w[r]),
             })
-        }
+        })
     }
 }
 
@@ -187,9 +198,9 @@ fn global_3d_impl(
         .collect();
     let offset = graph.edge_offset_of::<EdgeSE3, 6, 12>().unwrap_or(0);
     let edges = graph.edges_of::<EdgeSE3, 6, 12>();
-    let mut relations = Vec::with_capacity(edges.len());
-    // Per relation: the edge's index (order of `edge_vertex_lists`) and its isotropic weight.
-    let mut of_edge = Vec::with_capacity(edges.len());
+    // Per relation (an edge both of whose poses are reached): its isotropic weight and, for
+    // the robust start, the edge's index (order of `edge_vertex_lists`).
+    let mut of_edge = Vec::new();
     let mut base = Vec::with_capacity(edges.len());
     for (k, e) in edges.iter().enumerate() {
         let (i, j) = (e.ids.0.index(), e.ids.1.index());
@@ -202,15 +213,17 @@ fn global_3d_impl(
         } else {
             e.information.trace() * 1e-6
         };
-        relations.push(Rotational {
-            i,
-            j,
-            a: e.measurement.rotation_matrix().transpose(),
-            w,
-        });
-        of_edge.push(offset + k);
+        if robust.is_some() {
+            of_edge.push(offset + k);
+        }
         base.push(w);
     }
+    let reached = &t.reached[..];
+    let relations = RotationalRelations {
+        edges,
+        reached,
+        w: &base,
+    };
     let mut prepared = Preparation::new(analysis);
     let rotations = |graph: &Graph, relaxed: &[Matrix3<f64>]| -> Vec<Matrix3<f64>> {
         let poses = graph.vertices_of::<VertexSE3>();
@@ -222,45 +235,43 @@ fn global_3d_impl(
             })
             .collect()
     };
-    let relaxed = solve(
-        &rot_known[..],
-        &RotationalRelations(&relations),
-        &mut prepared,
-    )?;
+    let relaxed = solve(&rot_known[..], &relations, &mut prepared)?;
     let mut rotation = rotations(graph, &relaxed);
     let mut weights = vec![1.0; graph.num_edges()];
     let mut stages = 0;
     if let Some((known_inlier, probability)) = robust {
         let c2 = chi2_quantile(probability, 3);
-        let undecided: Vec<usize> = (0..relations.len())
+        let undecided: Vec<usize> = (0..base.len())
             .filter(|&r| !known_inlier[of_edge[r]])
             .collect();
         // The rotational residual of relation r: a = R_zᵀ, so R_z = aᵀ.
-        let residuals = |relations: &[Rotational], rotation: &[Matrix3<f64>], s: &mut Vec<f64>| {
+        let residuals = |rotation: &[Matrix3<f64>], s: &mut Vec<f64>| {
             s.clear();
-            s.extend(relations.iter().zip(&base).map(|(r, w)| {
-                w * (rotation[r.j] - rotation[r.i] * r.a.transpose()).norm_squared() / 2.0
-            }));
+            relations.each_pair(&mut |r, i, j, a| {
+                s.push(base[r] * (rotation[j] - rotation[i] * a.transpose()).norm_squared() / 2.0)
+            });
         };
         let mut s = Vec::new();
-        residuals(&relations, &rotation, &mut s);
+        residuals(&rotation, &mut s);
         if let Some(mu0) = tls_initial_mu(undecided.iter().map(|&r| (s[r], c2))) {
             let mut mu = mu0;
-            let mut rw = vec![1.0; relations.len()];
+            let mut rw = vec![1.0; base.len()];
+            let mut w = base.clone();
             let mut prev_cost = f64::INFINITY;
             while stages < 1000 {
                 stages += 1;
                 for &r in &undecided {
                     rw[r] = weight_with(GncLoss::Tls, GncSchedule::Linear, s[r], c2, mu);
-                    relations[r].w = base[r] * rw[r];
+                    w[r] = base[r] * rw[r];
                 }
-                let relaxed = solve(
-                    &rot_known[..],
-                    &RotationalRelations(&relations),
-                    &mut prepared,
-                )?;
+                let weighted = RotationalRelations {
+                    edges,
+                    reached,
+                    w: &w,
+                };
+                let relaxed = solve(&rot_known[..], &weighted, &mut prepared)?;
                 rotation = rotations(graph, &relaxed);
-                residuals(&relations, &rotation, &mut s);
+                residuals(&rotation, &mut s);
                 let cost: f64 = (0..s.len()).map(|r| rw[r] * s[r]).sum();
                 let settled = undecided
                     .iter()
