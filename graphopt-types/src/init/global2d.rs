@@ -113,7 +113,7 @@ pub(crate) fn global_2d_ordered(
     // 1. Orientations: unwrapped tree angles, regularized edges, one linear solve.
     let mut unwrapped = vec![0.0; n];
     for &v in &t.order {
-        match t.parent[v] {
+        match t.parent(v) {
             Some(l) if !t.is_root[v] => {
                 if let LinkKind::Se2 { edge, forward } = l.kind {
                     let dtheta = edges[edge as usize].measurement.theta;

@@ -58,50 +58,70 @@ pub(crate) struct Families {
 }
 
 /// A shortest-path tree: the reached vertices in the order they were reached (roots first),
-/// and the link each non-root vertex was reached by.
+/// and the link each non-root vertex was reached by ([`Tree::parent`]).
 pub(crate) struct Tree {
     pub order: Vec<usize>,
-    pub parent: Vec<Option<Link>>,
+    /// The forward links (one per edge followed), and per vertex the one it was reached by:
+    /// `2 k` for link `k`, `2 k + 1` for it reversed, `u32::MAX` for none. Four bytes per
+    /// vertex where a copy of the link took 24 (fresh memory: a fault per 4 KiB page).
+    links: Vec<Link>,
+    parent: Vec<u32>,
     pub reached: Vec<bool>,
     pub is_root: Vec<bool>,
+}
+
+impl Tree {
+    /// The link vertex `v` was reached by (`None` for roots and unreached vertices).
+    pub fn parent(&self, v: usize) -> Option<Link> {
+        let code = self.parent[v];
+        (code != u32::MAX).then(|| link_of(&self.links, code))
+    }
+}
+
+/// Whether a link can be followed backwards: a pose-pose edge composes either way; a landmark
+/// is a leaf, never a pose's parent.
+fn reversible(kind: LinkKind) -> bool {
+    matches!(kind, LinkKind::Se2 { .. } | LinkKind::Se3 { .. })
+}
+
+/// The link of adjacency code `code` (`2 k`: link `k`; `2 k + 1`: link `k` reversed).
+fn link_of(links: &[Link], code: u32) -> Link {
+    let l = links[(code >> 1) as usize];
+    if code & 1 == 0 {
+        return l;
+    }
+    Link {
+        from: l.to,
+        to: l.from,
+        cost: l.cost,
+        kind: match l.kind {
+            LinkKind::Se2 { edge, forward } => LinkKind::Se2 {
+                edge,
+                forward: !forward,
+            },
+            LinkKind::Se3 { edge, forward } => LinkKind::Se3 {
+                edge,
+                forward: !forward,
+            },
+            other => other,
+        },
+    }
 }
 
 fn cost(trace: f64) -> Option<f64> {
     (trace.is_finite() && trace > 0.0).then(|| 1.0 / trace)
 }
 
-/// A pose-pose edge can be composed either way: one link each direction, same cost.
-fn push_both_ways(
-    out: &mut Vec<Link>,
-    i: usize,
-    j: usize,
-    cost: f64,
-    kind: impl Fn(bool) -> LinkKind,
-) {
-    let (i, j) = (index(i), index(j));
-    out.push(Link {
-        from: i,
-        to: j,
-        cost,
-        kind: kind(true),
-    });
-    out.push(Link {
-        from: j,
-        to: i,
-        cost,
-        kind: kind(false),
-    });
-}
-
-/// The links of every edge of the chosen families (both directions for pose-pose edges).
+/// The links of every edge of the chosen families, forward (from `i` to `j`, from the pose to
+/// the landmark); the tree follows pose-pose links both ways ([`reversible`]).
 pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
     let mut capacity = 0;
     if families.planar {
-        capacity += 2 * graph.edges_of::<EdgeSE2, 3, 6>().len()
+        capacity += graph.edges_of::<EdgeSE2, 3, 6>().len()
             + graph.edges_of::<EdgeSE2PointXY, 2, 5>().len();
     }
     if families.spatial {
-        capacity += 2 * graph.edges_of::<EdgeSE3, 6, 12>().len()
+        capacity += graph.edges_of::<EdgeSE3, 6, 12>().len()
             + graph.edges_of::<EdgeSE3PointXYZ, 3, 9>().len();
     }
     let mut out = Vec::with_capacity(capacity);
@@ -109,9 +129,14 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
         for (k, e) in graph.edges_of::<EdgeSE2, 3, 6>().iter().enumerate() {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
-                push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se2 {
-                    edge: index(k),
-                    forward,
+                out.push(Link {
+                    from: index(i),
+                    to: index(j),
+                    cost: c,
+                    kind: LinkKind::Se2 {
+                        edge: index(k),
+                        forward: true,
+                    },
                 });
             }
         }
@@ -131,9 +156,14 @@ pub(crate) fn links(graph: &Graph, families: Families) -> Vec<Link> {
         for (k, e) in graph.edges_of::<EdgeSE3, 6, 12>().iter().enumerate() {
             if let Some(c) = cost(e.information.trace()) {
                 let (i, j) = (e.ids.0.index(), e.ids.1.index());
-                push_both_ways(&mut out, i, j, c, |forward| LinkKind::Se3 {
-                    edge: index(k),
-                    forward,
+                out.push(Link {
+                    from: index(i),
+                    to: index(j),
+                    cost: c,
+                    kind: LinkKind::Se3 {
+                        edge: index(k),
+                        forward: true,
+                    },
                 });
             }
         }
@@ -193,26 +223,45 @@ impl Ord for Item {
     }
 }
 
-/// Dijkstra's shortest-path tree over `links` from `roots`, on `n` vertices.
-pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> Tree {
-    // The links leaving each vertex, in their order, compressed (one allocation where a
-    // vector per vertex cost an allocation each and their growth).
-    let mut first = vec![0usize; n + 1];
-    for l in links {
+/// Dijkstra's shortest-path tree over `links` (pose-pose ones both ways) from `roots`, on `n`
+/// vertices.
+pub(crate) fn shortest_path_tree(n: usize, links: Vec<Link>, roots: &[usize]) -> Tree {
+    // The links leaving each vertex, as adjacency codes (`link_of`), compressed: one
+    // allocation where a vector per vertex cost an allocation each and their growth. `first`
+    // counts, then is the running fill position, then (shifted back) each vertex's start.
+    assert!(
+        links.len() < 1 << 31,
+        "fewer than 2^31 edges: the adjacency codes are u32"
+    );
+    let mut first = vec![0u32; n + 1];
+    for l in &links {
         first[l.from as usize + 1] += 1;
+        if reversible(l.kind) {
+            first[l.to as usize + 1] += 1;
+        }
     }
     for v in 0..n {
         first[v + 1] += first[v];
     }
-    let mut fill = first.clone();
-    let mut out = vec![0u32; links.len()];
+    let mut out = vec![0u32; first[n] as usize];
     for (k, l) in links.iter().enumerate() {
+        let code = 2 * index(k);
         let from = l.from as usize;
-        out[fill[from]] = index(k);
-        fill[from] += 1;
+        out[first[from] as usize] = code;
+        first[from] += 1;
+        if reversible(l.kind) {
+            let to = l.to as usize;
+            out[first[to] as usize] = code + 1;
+            first[to] += 1;
+        }
     }
+    // Each `first[v]` now ends vertex v's run: the start of v + 1.
+    for v in (0..n).rev() {
+        first[v + 1] = first[v];
+    }
+    first[0] = 0;
     let mut dist = vec![f64::INFINITY; n];
-    let mut parent: Vec<Option<Link>> = vec![None; n];
+    let mut parent = vec![u32::MAX; n];
     let mut reached = vec![false; n];
     let mut is_root = vec![false; n];
     let mut order = Vec::with_capacity(n);
@@ -228,18 +277,20 @@ pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> T
         }
         reached[v] = true;
         order.push(v);
-        for &k in &out[first[v]..first[v + 1]] {
-            let l = links[k as usize];
-            let (nd, to) = (d + l.cost, l.to as usize);
+        for &code in &out[first[v] as usize..first[v + 1] as usize] {
+            let l = &links[(code >> 1) as usize];
+            let to = if code & 1 == 0 { l.to } else { l.from } as usize;
+            let nd = d + l.cost;
             if !reached[to] && nd < dist[to] {
                 dist[to] = nd;
-                parent[to] = Some(l);
+                parent[to] = code;
                 heap.push(Item(nd, to));
             }
         }
     }
     Tree {
         order,
+        links,
         parent,
         reached,
         is_root,
@@ -250,7 +301,7 @@ pub(crate) fn shortest_path_tree(n: usize, links: &[Link], roots: &[usize]) -> T
 pub(crate) fn tree(graph: &Graph, families: Families) -> Tree {
     shortest_path_tree(
         graph.num_vertices(),
-        &links(graph, families),
+        links(graph, families),
         &roots(graph, families),
     )
 }
@@ -260,7 +311,9 @@ pub(crate) fn tree(graph: &Graph, families: Families) -> Tree {
 pub(crate) fn place_along(graph: &mut Graph, tree: &Tree) -> usize {
     let mut placed = 0;
     for &v in &tree.order {
-        let Some(link) = tree.parent[v] else { continue };
+        let Some(link) = tree.parent(v) else {
+            continue;
+        };
         if tree.is_root[v] || graph.is_fixed(graph.any_vertex(v).expect("in range")) {
             continue;
         }
