@@ -70,8 +70,29 @@ impl Relations<3, 3> for RotationalRelations<'_> {
     }
 }
 
-/// The rotation nearest (in the Frobenius norm) to `m`.
+/// The rotation nearest (in the Frobenius norm) to `m`: the orthogonal polar factor of `m`
+/// when `det m > 0`, by Newton's iteration `X ← (X + X⁻ᵀ) / 2` (quadratic; a relaxed rotation
+/// is near one, and it converges in a handful of 3×3 inverses), otherwise, or if it does not
+/// settle, `U diag(1, 1, ±1) Vᵀ` from the SVD. The SVD was an eighth of parking-garage's
+/// start (3,300 instructions per pose); both agree to rounding (tested).
 fn project(m: &Matrix3<f64>) -> Matrix3<f64> {
+    if m.determinant() > 0.0 {
+        let mut x = *m;
+        for _ in 0..30 {
+            let Some(inv) = x.try_inverse() else { break };
+            let next = (x + inv.transpose()) * 0.5;
+            let step = (next - x).norm_squared();
+            x = next;
+            if step <= 1e-30 * 3.0 {
+                return x;
+            }
+        }
+    }
+    project_svd(m)
+}
+
+/// [`project`] by the SVD (any `m`).
+fn project_svd(m: &Matrix3<f64>) -> Matrix3<f64> {
     let svd = m.svd(true, true);
     let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v_t requested"));
     let d = (u * v_t).determinant().signum();
@@ -367,4 +388,37 @@ fn global_3d_impl(
         weights,
         stages,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Rotation3;
+
+    #[test]
+    fn polar_projection_agrees_with_the_svd() {
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for k in 0..200 {
+            let r = Rotation3::new(Vector3::new(next(), next(), next()) * 6.0).into_inner();
+            // Near a rotation (scaled, perturbed), as a relaxed one, and far from it.
+            let noise = if k % 2 == 0 { 0.05 } else { 0.8 };
+            let m = r * (0.5 + next().abs()) + Matrix3::from_fn(|_, _| noise * next());
+            let (a, b) = (project(&m), project_svd(&m));
+            assert!((a - b).norm() < 1e-12, "{k}: {a} vs {b}");
+            assert!((a.transpose() * a - Matrix3::identity()).norm() < 1e-12);
+            assert!((a.determinant() - 1.0).abs() < 1e-12);
+        }
+        // A reflection's nearest rotation: the SVD's, with the smallest singular value's sign
+        // flipped.
+        let m = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, -3.0));
+        let a = project(&m);
+        assert!((a.determinant() - 1.0).abs() < 1e-12);
+        assert!((a - project_svd(&m)).norm() < 1e-12);
+    }
 }
