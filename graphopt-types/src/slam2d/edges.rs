@@ -11,6 +11,19 @@ use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2, Vector3};
 use super::{VertexPointXY, VertexSE2};
 use crate::se2::SE2;
 
+/// `diag(R(θ), 1)` from `(sin θ, cos θ)`: how a frame rotated by `θ` acts on an `(x, y, θ)`
+/// tangent vector.
+#[inline(always)]
+fn rotation_block((s, c): (f64, f64)) -> Matrix3<f64> {
+    #[rustfmt::skip]
+    let m = Matrix3::new(
+        c, -s, 0.0,
+        s, c, 0.0,
+        0.0, 0.0, 1.0,
+    );
+    m
+}
+
 /// Relative pose between two poses (odometry, loop closure).
 ///
 /// Error (g2o's `EdgeSE2`): `e = t2v(Z⁻¹ (Xᵢ⁻¹ Xⱼ))`, the angle normalized.
@@ -96,19 +109,8 @@ impl Edge<3, 6> for EdgeSE2 {
              si, -ci, -ci * dt.x - si * dt.y,
             0.0, 0.0, -1.0,
         );
-        #[rustfmt::skip]
-        let jj = Matrix3::new(
-             ci, si, 0.0,
-            -si, ci, 0.0,
-            0.0, 0.0, 1.0,
-        );
-        let (sz, cz) = self.inv_sin_cos;
-        #[rustfmt::skip]
-        let z = Matrix3::new(
-            cz, -sz, 0.0,
-            sz, cz, 0.0,
-            0.0, 0.0, 1.0,
-        );
+        let jj = rotation_block((-si, ci));
+        let z = rotation_block(self.inv_sin_cos);
         let mut jac = nalgebra::SMatrix::<f64, 3, 6>::zeros();
         jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&(z * ji));
         jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(z * jj));
@@ -251,13 +253,6 @@ impl Edge<3, 3> for EdgeSE2Prior {
         self.residual(a.as_lifted())
     }
     fn linearize(&self, x: (&VertexSE2,)) -> (Vector3<f64>, Matrix3<f64>) {
-        let (s, c) = self.inv_sin_cos;
-        #[rustfmt::skip]
-        let jac = Matrix3::new(
-            c, -s, 0.0,
-            s, c, 0.0,
-            0.0, 0.0, 1.0,
-        );
-        (self.error(x), jac)
+        (self.error(x), rotation_block(self.inv_sin_cos))
     }
 }
