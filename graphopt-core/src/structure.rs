@@ -75,30 +75,6 @@ impl BlockPattern {
         Ok(p)
     }
 
-    /// The pattern with the given block sizes and block upper pattern (rows `i ≤ j` of each
-    /// block column `j`, sorted, the diagonal last), such as another system's over the same
-    /// block graph: [`from_block_adjacency`](Self::from_block_adjacency) without collecting,
-    /// sorting and deduplicating an adjacency (the global start's systems on the optimizer's
-    /// block graph: a fifth of the 2D start's instructions went there).
-    ///
-    /// # Panics
-    /// If the arrays do not describe `block_dim.len()` block columns.
-    pub fn from_block_pattern(
-        block_dim: Vec<usize>,
-        block_col_ptr: Vec<usize>,
-        block_row_idx: Vec<usize>,
-    ) -> Result<Self, OptimizeError> {
-        let nb = block_dim.len();
-        assert_eq!(
-            block_col_ptr.len(),
-            nb + 1,
-            "one column pointer per block, and one"
-        );
-        let mut p = Self::from_blocks(block_dim, block_col_ptr, block_row_idx);
-        p.expand_scalars()?;
-        Ok(p)
-    }
-
     /// Fills the scalar arrays from the block level.
     fn expand_scalars(&mut self) -> Result<(), OptimizeError> {
         let nb = self.num_blocks();
@@ -151,15 +127,6 @@ impl BlockPattern {
             block_row_idx.extend_from_slice(rows);
             block_col_ptr.push(block_row_idx.len());
         }
-        Self::from_blocks(block_dim, block_col_ptr, block_row_idx)
-    }
-
-    /// The pattern of these blocks, its scalar arrays left empty.
-    fn from_blocks(
-        block_dim: Vec<usize>,
-        block_col_ptr: Vec<usize>,
-        block_row_idx: Vec<usize>,
-    ) -> Self {
         let nb = block_dim.len();
         let mut block_start = Vec::with_capacity(nb + 1);
         block_start.push(0);

@@ -53,8 +53,8 @@ impl BlockSymbolic {
 
     /// The block upper pattern of `H` this was computed for, compressed by column (as
     /// [`BlockPattern::block_col_ptr`] and [`BlockPattern::block_row_idx`]): what a system
-    /// over the same block graph builds its pattern from
-    /// ([`BlockPattern::from_block_pattern`]) to share this factor.
+    /// over the same block graph is checked against before it shares this factor (a
+    /// [`BlockSystem`] assembled on it).
     pub fn block_pattern(&self) -> (&[usize], &[usize]) {
         (&self.h_col_ptr, &self.h_row_idx)
     }
