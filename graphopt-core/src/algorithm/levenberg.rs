@@ -25,7 +25,8 @@
 //!   over. From rotation-first starts the first Gauss-Newton step often rises a little before
 //!   the second lands at the optimum (parking-garage: 1.410 → 1.558 → 1.2387), which a
 //!   monotone policy refuses and then creeps towards in tiny damped steps. A singular undamped
-//!   system (a free gauge, as in bundle adjustment) switches the undamped trials off for good;
+//!   system (a free gauge, as in bundle adjustment) switches the undamped trials off for good,
+//!   and a graph that nothing anchors (no fixed vertex, no prior) never tries one;
 //!   each other failure doubles the number of well-modelled (`ρ > 3/4`) damped steps awaited
 //!   before the next undamped trial, so a problem where Gauss-Newton fails (Intel from its
 //!   odometry) costs few wasted solves.
@@ -350,6 +351,11 @@ impl Algorithm for LevenbergMarquardt {
         );
         let mut chi2 = chi2;
         let mut saved = saved;
+        if undamped_first && self.lambda.is_none() && !crate::gauge::is_anchored(graph) {
+            // Nothing holds the graph in place (a free gauge): relative measurements leave
+            // `H` singular, so the undamped trial would only fail its factorization.
+            self.singular = true;
+        }
         if undamped_first && self.undamped && !self.singular {
             trials += 1;
             let result = self.trial(graph, system, 0.0);
