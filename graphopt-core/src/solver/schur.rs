@@ -343,11 +343,16 @@ impl Schur {
             for (pos, id) in (s.block_col_ptr[b]..s.block_col_ptr[b + 1]).enumerate() {
                 let diagonal = id + 1 == s.block_col_ptr[b + 1];
                 let block = &self.s_blocks[id * C * C..(id + 1) * C * C];
+                let (top, rest) = block.split_at(BlockLayout::<C>::Q * C);
                 for cb in 0..C {
                     let start = s.col_ptr[bstart + cb] + pos * C;
                     let rows = if diagonal { cb + 1 } else { C };
                     let column = &mut self.s_values[start..start + rows];
-                    for (o, v) in column.iter_mut().zip(&block[cb * C..]) {
+                    let q = rows.min(BlockLayout::<C>::Q);
+                    for (o, v) in column[..q].iter_mut().zip(&top[cb * BlockLayout::<C>::Q..]) {
+                        *o -= v;
+                    }
+                    for (o, v) in column[q..].iter_mut().zip(rest[cb..].iter().step_by(C)) {
                         *o -= v;
                     }
                 }
@@ -877,32 +882,38 @@ fn pair_products<const C: usize, const P: usize>(
         // of `P` scaled columns, vectorized over its rows.
         let ts = t_values[p.t_base..p.t_base + y1 * C * P].chunks_exact(C * P);
         for (y, &(_, wb)) in cameras.iter().enumerate().take(y1).skip(y0) {
-            // W_b by rows: column k of the point holds camera b's C rows at offset wb.
-            let mut w = [[0.0; P]; C];
-            for (k, &col) in cols.iter().enumerate() {
-                for (wr, v) in w.iter_mut().zip(&values[col + wb..col + wb + C]) {
-                    wr[k] = *v;
-                }
-            }
+            // W_b by columns: column k of the point holds camera b's C rows at offset wb.
+            let w: [&[f64]; P] = std::array::from_fn(|k| &values[cols[k] + wb..cols[k] + wb + C]);
             let pair0 = p.pair_start + y * (y + 1) / 2;
             for (x, t) in ts.clone().enumerate().take(y + 1) {
                 let block = (pair_block[pair0 + x] as usize - first) * C * C;
                 let block = &mut out[block..block + C * C];
-                for (column, w) in block.chunks_exact_mut(C).zip(&w) {
-                    kernel.add_product::<C, P>(column, t, w);
-                }
+                // The last pair is camera b with itself: a diagonal block of S, of which
+                // only the upper triangle is used.
+                kernel.add_block::<C, P>(block, t, &w, x == y);
             }
         }
     }
 }
 
-/// The kernel of the Schur complement's forming: `column += T w` for a `C × P` matrix `T`
-/// stored by columns (`t[k * C + r]`).
+/// The layout of a `C × C` block of `s_blocks`: its first `Q = 4⌊C/4⌋` rows by columns
+/// (`Q` entries per column, whole AVX2 vectors), then the other `C − Q` rows by rows
+/// (vectors along the row). Every entry of a product then lives in a vector lane: with plain
+/// column-major blocks, the last row of a 9 × 9 block took a third of the fused products,
+/// one lane each.
+struct BlockLayout<const C: usize>;
+
+impl<const C: usize> BlockLayout<C> {
+    const Q: usize = C / 4 * 4;
+}
+
+/// The kernel of the Schur complement's forming: `block += T Wᵀ` for `C × P` matrices `T`
+/// (by columns: `t[k * C + r]`) and `W` (its `P` columns), `block` in [`BlockLayout`].
 #[derive(Clone, Copy)]
 enum Kernel {
     /// Products and sums as written, in the vector width the build targets (SSE2 on x86-64).
     Plain,
-    /// AVX2 with fused multiply-adds, four rows at a time (pulp's runtime detection: chosen
+    /// AVX2 with fused multiply-adds, four entries at a time (pulp's runtime detection: chosen
     /// once per process by the processor, never by the thread count, so results stay
     /// independent of it; a fused product rounds once, so they differ from `Plain`'s in the
     /// last bits).
@@ -911,65 +922,112 @@ enum Kernel {
 }
 
 impl Kernel {
+    /// `block += T Wᵀ`; of a `diagonal` block only the upper triangle is needed (entries
+    /// below it may be left unchanged or not).
     #[inline(always)]
-    fn add_product<const C: usize, const P: usize>(
+    fn add_block<const C: usize, const P: usize>(
         self,
-        column: &mut [f64],
+        block: &mut [f64],
         t: &[f64],
-        w: &[f64; P],
+        w: &[&[f64]; P],
+        diagonal: bool,
     ) {
         match self {
-            Self::Plain => add_product_plain::<C, P>(column, t, w),
+            Self::Plain => add_block_plain::<C, P>(block, t, w, diagonal),
             #[cfg(target_arch = "x86_64")]
-            Self::Fma(simd) => add_product_fma::<C, P>(simd, column, t, w),
+            Self::Fma(simd) => add_block_fma::<C, P>(simd, block, t, w, diagonal),
         }
     }
 }
 
-/// `column += T w`, products and sums as written.
+/// [`Kernel::add_block`] with products and sums as written: each entry `Σ_k T[r,k] W[c,k]`,
+/// then added once.
 #[inline(always)]
-fn add_product_plain<const C: usize, const P: usize>(column: &mut [f64], t: &[f64], w: &[f64; P]) {
-    let mut acc = [0.0; C];
-    for r in 0..C {
-        acc[r] = t[r] * w[0];
-    }
-    for k in 1..P {
-        for r in 0..C {
-            acc[r] += t[k * C + r] * w[k];
+fn add_block_plain<const C: usize, const P: usize>(
+    block: &mut [f64],
+    t: &[f64],
+    w: &[&[f64]; P],
+    diagonal: bool,
+) {
+    let q = BlockLayout::<C>::Q;
+    let entry = |r: usize, c: usize| {
+        let mut acc = t[r] * w[0][c];
+        for k in 1..P {
+            acc += t[k * C + r] * w[k][c];
+        }
+        acc
+    };
+    let (top, rest) = block.split_at_mut(q * C);
+    for (c, column) in top.chunks_exact_mut(q.max(1)).enumerate().take(C) {
+        let rows = if diagonal { (c + 1).min(q) } else { q };
+        for (r, o) in column[..rows].iter_mut().enumerate() {
+            *o += entry(r, c);
         }
     }
-    for (o, a) in column.iter_mut().zip(acc) {
-        *o += a;
+    for (i, row) in rest.chunks_exact_mut(C).enumerate() {
+        let r = q + i;
+        let c0 = if diagonal { r } else { 0 };
+        for (c, o) in row.iter_mut().enumerate().skip(c0) {
+            *o += entry(r, c);
+        }
     }
 }
 
-/// `column += T w` with AVX2 fused multiply-adds: rows in groups of four, the rest one by one.
+/// [`Kernel::add_block`] with AVX2 fused multiply-adds: the first `Q` rows four at a time
+/// down each column (`T`'s rows in registers for the whole block), the other rows four at a
+/// time along the row, the remainder one by one. Each entry is the same chain of fused
+/// products over `k` whichever way it is reached.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn add_product_fma<const C: usize, const P: usize>(
+fn add_block_fma<const C: usize, const P: usize>(
     simd: pulp::x86::V3,
-    column: &mut [f64],
+    block: &mut [f64],
     t: &[f64],
-    w: &[f64; P],
+    w: &[&[f64]; P],
+    diagonal: bool,
 ) {
     use pulp::f64x4;
     let quad = |a: &[f64]| f64x4(a[0], a[1], a[2], a[3]);
-    let mut r = 0;
-    while r + 4 <= C {
-        let mut s = quad(&column[r..]);
-        for k in 0..P {
-            s = simd.mul_add_f64x4(quad(&t[k * C + r..]), simd.splat_f64x4(w[k]), s);
+    let q = BlockLayout::<C>::Q;
+    let (top, rest) = block.split_at_mut(q * C);
+    if q > 0 {
+        for c in 0..C {
+            let column = &mut top[c * q..(c + 1) * q];
+            let wc: [f64x4; P] = std::array::from_fn(|k| simd.splat_f64x4(w[k][c]));
+            let quads = if diagonal {
+                (c / 4 + 1).min(q / 4)
+            } else {
+                q / 4
+            };
+            for i in 0..quads {
+                let mut s = quad(&column[4 * i..]);
+                for (k, wk) in wc.iter().enumerate() {
+                    s = simd.mul_add_f64x4(quad(&t[k * C + 4 * i..]), *wk, s);
+                }
+                column[4 * i..4 * i + 4].copy_from_slice(&[s.0, s.1, s.2, s.3]);
+            }
         }
-        column[r..r + 4].copy_from_slice(&[s.0, s.1, s.2, s.3]);
-        r += 4;
     }
-    while r < C {
-        let mut s = column[r];
-        for k in 0..P {
-            s = t[k * C + r].mul_add(w[k], s);
+    for (i, row) in rest.chunks_exact_mut(C).enumerate() {
+        let r = q + i;
+        let tr: [f64x4; P] = std::array::from_fn(|k| simd.splat_f64x4(t[k * C + r]));
+        let mut c = if diagonal { r } else { 0 };
+        while c + 4 <= C {
+            let mut s = quad(&row[c..]);
+            for (k, tk) in tr.iter().enumerate() {
+                s = simd.mul_add_f64x4(quad(&w[k][c..]), *tk, s);
+            }
+            row[c..c + 4].copy_from_slice(&[s.0, s.1, s.2, s.3]);
+            c += 4;
         }
-        column[r] = s;
-        r += 1;
+        while c < C {
+            let mut s = row[c];
+            for k in 0..P {
+                s = t[k * C + r].mul_add(w[k][c], s);
+            }
+            row[c] = s;
+            c += 1;
+        }
     }
 }
 
@@ -982,26 +1040,58 @@ fn fixed_kernel(uniform: Option<(usize, usize)>) -> bool {
 mod tests {
     use super::*;
 
-    /// The AVX2 kernel computes what the plain one does, to rounding (it fuses products), on
-    /// the three fixed sizes; on a processor without AVX2 there is nothing to compare.
+    /// Both kernels (the AVX2 one where the processor has it) add `T Wᵀ` at the entries the
+    /// block layout says, to rounding, on the three fixed sizes, whole and upper-triangular.
     #[test]
-    fn fma_kernel_agrees_with_plain() {
+    fn block_kernels_add_the_product_in_the_block_layout() {
         fn check<const C: usize, const P: usize>() {
             let t: Vec<f64> = (0..C * P)
                 .map(|i| ((i % C) as f64 - 3.3) * ((i / C) as f64 + 0.7))
                 .collect();
-            let w: [f64; P] = std::array::from_fn(|k| 1.0 / (k as f64 + 1.3));
-            let mut plain: [f64; C] = std::array::from_fn(|r| r as f64 * 0.25);
-            let mut fused = plain;
-            Kernel::Plain.add_product::<C, P>(&mut plain, &t, &w);
+            let wcols: Vec<Vec<f64>> = (0..P)
+                .map(|k| {
+                    (0..C)
+                        .map(|c| 1.0 / (k as f64 + 1.3) - 0.1 * c as f64)
+                        .collect()
+                })
+                .collect();
+            let w: [&[f64]; P] = std::array::from_fn(|k| &wcols[k][..]);
+            let q = BlockLayout::<C>::Q;
+            let at = |r: usize, c: usize| {
+                if r < q {
+                    c * q + r
+                } else {
+                    q * C + (r - q) * C + c
+                }
+            };
+            let start: Vec<f64> = (0..C * C).map(|i| i as f64 * 0.25).collect();
+            let mut kernels = vec![Kernel::Plain];
             #[cfg(target_arch = "x86_64")]
             if let Some(simd) = pulp::x86::V3::try_new() {
-                simd.vectorize(|| Kernel::Fma(simd).add_product::<C, P>(&mut fused, &t, &w));
-                for (a, b) in plain.iter().zip(&fused) {
-                    assert!((a - b).abs() <= 1e-13 * a.abs().max(1.0), "{a} vs {b}");
+                kernels.push(Kernel::Fma(simd));
+            }
+            for kernel in kernels {
+                for diagonal in [false, true] {
+                    let mut block = start.clone();
+                    #[cfg(target_arch = "x86_64")]
+                    if let Kernel::Fma(simd) = kernel {
+                        simd.vectorize(|| kernel.add_block::<C, P>(&mut block, &t, &w, diagonal));
+                    } else {
+                        kernel.add_block::<C, P>(&mut block, &t, &w, diagonal);
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    kernel.add_block::<C, P>(&mut block, &t, &w, diagonal);
+                    for c in 0..C {
+                        for r in 0..if diagonal { c + 1 } else { C } {
+                            let product: f64 = (0..P).map(|k| t[k * C + r] * wcols[k][c]).sum();
+                            let (want, got) = (start[at(r, c)] + product, block[at(r, c)]);
+                            assert!(
+                                (want - got).abs() <= 1e-13 * want.abs().max(1.0),
+                                "C={C} P={P} diagonal={diagonal} ({r},{c}): {got} vs {want}"
+                            );
+                        }
+                    }
                 }
-                // And it did add: the result is not the input.
-                assert!(fused.iter().zip(0..).any(|(v, r)| *v != r as f64 * 0.25));
             }
         }
         check::<9, 3>();
