@@ -292,6 +292,39 @@ fn robust_local_system<const E: usize, const D: usize>(
     out.chi2 = rho;
 }
 
+/// `dst[..len] += src[..len]`, at a compile-time length for the lengths vertex blocks have
+/// (up to 9: a BAL camera), so that the adds are whole vectors behind one bounds check: the
+/// runtime-length loops were a third of a bundle adjustment's linearization.
+#[inline(always)]
+fn add_run(dst: &mut [f64], src: &[f64], len: usize) {
+    #[inline(always)]
+    fn fixed<const L: usize>(dst: &mut [f64], src: &[f64]) {
+        let (dst, src): (&mut [f64; L], &[f64; L]) = (
+            (&mut dst[..L]).try_into().expect("L entries"),
+            (&src[..L]).try_into().expect("L entries"),
+        );
+        for (d, s) in dst.iter_mut().zip(src) {
+            *d += s;
+        }
+    }
+    match len {
+        1 => fixed::<1>(dst, src),
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        4 => fixed::<4>(dst, src),
+        5 => fixed::<5>(dst, src),
+        6 => fixed::<6>(dst, src),
+        7 => fixed::<7>(dst, src),
+        8 => fixed::<8>(dst, src),
+        9 => fixed::<9>(dst, src),
+        _ => {
+            for (d, s) in dst[..len].iter_mut().zip(&src[..len]) {
+                *d += s;
+            }
+        }
+    }
+}
+
 /// Adds one edge's local system into `H` and `b` through its slots.
 ///
 /// Every column of a block is added as one slice of the local system's column-major upper
@@ -312,9 +345,7 @@ fn scatter<S: VertexSet, const D: usize>(
         let bo = b_offset[k];
         if bo != NOT_IN_SYSTEM {
             let bo = bo as usize;
-            for (d, s) in acc.b[bo..bo + dk].iter_mut().zip(&local.b.as_slice()[ok..]) {
-                *d += s;
-            }
+            add_run(&mut acc.b[bo..], &local.b.as_slice()[ok..], dk);
         }
         for l in k..n {
             let slot = pairs[p];
@@ -327,19 +358,13 @@ fn scatter<S: VertexSet, const D: usize>(
             if k == l {
                 for c in 0..dk {
                     let start = acc.col_ptr[col0 + c] + base;
-                    let src = &hs[(ok + c) * D + ok..][..=c];
-                    for (d, s) in acc.h[start..=start + c].iter_mut().zip(src) {
-                        *d += s;
-                    }
+                    add_run(&mut acc.h[start..], &hs[(ok + c) * D + ok..], c + 1);
                 }
             } else if !slot.transposed {
                 // Stored block is H_kl: rows of k, columns of l.
                 for c in 0..dl {
                     let start = acc.col_ptr[col0 + c] + base;
-                    let src = &hs[(ol + c) * D + ok..][..dk];
-                    for (d, s) in acc.h[start..start + dk].iter_mut().zip(src) {
-                        *d += s;
-                    }
+                    add_run(&mut acc.h[start..], &hs[(ol + c) * D + ok..], dk);
                 }
             } else {
                 // Stored block is H_lk = H_klᵀ: rows of l, columns of k (read from the upper
