@@ -61,7 +61,9 @@ pub struct Schur {
     switched: Option<String>,
     /// The precision the direct inner solver is built with.
     precision: super::Precision,
-    h: BlockPattern,
+    /// Where the kept blocks (cameras) start in `H` and their dimensions: all the solve needs
+    /// of `H`'s pattern (a copy of the whole pattern was 8 MB on Ladybug-49, copied per analysis).
+    h: KeptBlocks,
     s: BlockPattern,
     points: Vec<Point>,
     /// For each pair `x ≤ y` of each point's cameras `a_x ≤ a_y`, in point order, then by `y`,
@@ -123,7 +125,7 @@ impl Schur {
             factor_limit: Self::DEFAULT_FACTOR_LIMIT,
             switched: None,
             precision,
-            h: BlockPattern::default(),
+            h: KeptBlocks::default(),
             s: BlockPattern::default(),
             points: Vec::new(),
             pair_base: Vec::new(),
@@ -160,6 +162,13 @@ impl Default for Schur {
     fn default() -> Self {
         Self::new(SchurInner::Cholesky)
     }
+}
+
+/// The kept (not marginalized) blocks of `H`: first scalar of each and its dimension.
+#[derive(Clone, Debug, Default)]
+struct KeptBlocks {
+    block_start: Vec<usize>,
+    block_dim: Vec<usize>,
 }
 
 /// Inverse of a small SPD matrix given by its upper triangle in `H` layout.
@@ -506,7 +515,10 @@ impl LinearSolver for Schur {
     }
 
     fn analyze(&mut self, pattern: &BlockPattern) -> Result<(), SolverError> {
-        self.h = pattern.clone();
+        self.h = KeptBlocks {
+            block_start: pattern.block_start[..=pattern.num_kept_blocks].to_vec(),
+            block_dim: pattern.block_dim[..pattern.num_kept_blocks].to_vec(),
+        };
         let nk = pattern.num_kept_blocks;
         let nb = pattern.num_blocks();
         self.n_kept = pattern.block_start[nk];
