@@ -299,10 +299,10 @@ fn robust_local_system<const E: usize, const D: usize>(
 fn add_run(dst: &mut [f64], src: &[f64], len: usize) {
     #[inline(always)]
     fn fixed<const L: usize>(dst: &mut [f64], src: &[f64]) {
-        let (dst, src): (&mut [f64; L], &[f64; L]) = (
-            (&mut dst[..L]).try_into().expect("L entries"),
-            (&src[..L]).try_into().expect("L entries"),
-        );
+        // The source copied first: then nothing can alias and the adds become vectors
+        // (reading it in place, they stayed one scalar at a time).
+        let src: [f64; L] = src[..L].try_into().expect("L entries");
+        let dst: &mut [f64; L] = (&mut dst[..L]).try_into().expect("L entries");
         for (d, s) in dst.iter_mut().zip(src) {
             *d += s;
         }
