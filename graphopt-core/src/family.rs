@@ -325,6 +325,88 @@ fn add_run(dst: &mut [f64], src: &[f64], len: usize) {
     }
 }
 
+/// Adds a block of `cols.len()` columns of `rows` entries each into `h`, column `c` at
+/// `cols[c] + base`, from `src` (column `c` at `c * stride`): one dispatch on `rows` per
+/// block, then fixed-length runs (see [`add_run`]).
+#[inline(always)]
+fn add_columns(
+    h: &mut [f64],
+    cols: &[usize],
+    base: usize,
+    src: &[f64],
+    stride: usize,
+    rows: usize,
+) {
+    #[inline(always)]
+    fn fixed<const R: usize>(
+        h: &mut [f64],
+        cols: &[usize],
+        base: usize,
+        src: &[f64],
+        stride: usize,
+    ) {
+        for (c, &col) in cols.iter().enumerate() {
+            let s: [f64; R] = src[c * stride..][..R].try_into().expect("R entries");
+            let d: &mut [f64; R] = (&mut h[col + base..][..R]).try_into().expect("R entries");
+            for (d, s) in d.iter_mut().zip(s) {
+                *d += s;
+            }
+        }
+    }
+    match rows {
+        1 => fixed::<1>(h, cols, base, src, stride),
+        2 => fixed::<2>(h, cols, base, src, stride),
+        3 => fixed::<3>(h, cols, base, src, stride),
+        4 => fixed::<4>(h, cols, base, src, stride),
+        5 => fixed::<5>(h, cols, base, src, stride),
+        6 => fixed::<6>(h, cols, base, src, stride),
+        7 => fixed::<7>(h, cols, base, src, stride),
+        8 => fixed::<8>(h, cols, base, src, stride),
+        9 => fixed::<9>(h, cols, base, src, stride),
+        _ => {
+            for (c, &col) in cols.iter().enumerate() {
+                add_run(&mut h[col + base..], &src[c * stride..], rows);
+            }
+        }
+    }
+}
+
+/// Adds the upper triangle of a diagonal block of dimension `dim` (`cols.len()`) into `h`,
+/// as [`add_columns`] with `c + 1` entries in column `c`: one dispatch per block, the
+/// columns unrolled at their fixed lengths.
+#[inline(always)]
+fn add_upper(h: &mut [f64], cols: &[usize], base: usize, src: &[f64], stride: usize, dim: usize) {
+    #[inline(always)]
+    fn fixed<const R: usize>(
+        h: &mut [f64],
+        cols: &[usize],
+        base: usize,
+        src: &[f64],
+        stride: usize,
+    ) {
+        let cols: &[usize; R] = cols.try_into().expect("R columns");
+        for (c, &col) in cols.iter().enumerate() {
+            // Copied first, so nothing aliases and the adds are vectors (see `add_run`).
+            let s: [f64; R] = src[c * stride..][..R].try_into().expect("R entries");
+            for (d, s) in h[col + base..][..=c].iter_mut().zip(s) {
+                *d += s;
+            }
+        }
+    }
+    match dim {
+        1 => fixed::<1>(h, cols, base, src, stride),
+        2 => fixed::<2>(h, cols, base, src, stride),
+        3 => fixed::<3>(h, cols, base, src, stride),
+        6 => fixed::<6>(h, cols, base, src, stride),
+        9 => fixed::<9>(h, cols, base, src, stride),
+        _ => {
+            for (c, &col) in cols.iter().enumerate() {
+                add_run(&mut h[col + base..], &src[c * stride..], c + 1);
+            }
+        }
+    }
+}
+
 /// Adds one edge's local system into `H` and `b` through its slots.
 ///
 /// Every column of a block is added as one slice of the local system's column-major upper
@@ -356,16 +438,12 @@ fn scatter<S: VertexSet, const D: usize>(
             let (base, col0) = (slot.base as usize, slot.col0 as usize);
             let (ol, dl) = (S::offset(l), S::dim(l));
             if k == l {
-                for c in 0..dk {
-                    let start = acc.col_ptr[col0 + c] + base;
-                    add_run(&mut acc.h[start..], &hs[(ok + c) * D + ok..], c + 1);
-                }
+                let cols = &acc.col_ptr[col0..col0 + dk];
+                add_upper(acc.h, cols, base, &hs[ok * D + ok..], D, dk);
             } else if !slot.transposed {
                 // Stored block is H_kl: rows of k, columns of l.
-                for c in 0..dl {
-                    let start = acc.col_ptr[col0 + c] + base;
-                    add_run(&mut acc.h[start..], &hs[(ol + c) * D + ok..], dk);
-                }
+                let cols = &acc.col_ptr[col0..col0 + dl];
+                add_columns(acc.h, cols, base, &hs[ol * D + ok..], D, dk);
             } else {
                 // Stored block is H_lk = H_klᵀ: rows of l, columns of k (read from the upper
                 // triangle of the local system, which is all that is computed).
