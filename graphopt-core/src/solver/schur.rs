@@ -792,18 +792,24 @@ fn invert_points<const C: usize, const P: usize>(
         // W_a (C × P): column k of the point holds camera a's rows at offset wb; column j of
         // T is Σ_k V⁻¹[k][j] W[:, k].
         for &(_, wb) in &p.cameras {
-            let t = &mut t_values[t_off..t_off + C * P];
-            for (j, tj) in t.chunks_exact_mut(C).enumerate() {
-                let w0 = &values[cols[0] + wb..cols[0] + wb + C];
-                for (o, &x) in tj.iter_mut().zip(w0) {
+            // W_a's columns copied to the stack and T_a built there: nothing aliases, and
+            // the products are whole vectors.
+            let w: [[f64; C]; P] = std::array::from_fn(|k| {
+                values[cols[k] + wb..cols[k] + wb + C].try_into().expect("C rows")
+            });
+            let mut t = [[0.0; C]; P];
+            for (j, tj) in t.iter_mut().enumerate() {
+                for (o, &x) in tj.iter_mut().zip(&w[0]) {
                     *o = x * inv[0][j];
                 }
                 for k in 1..P {
-                    let wk = &values[cols[k] + wb..cols[k] + wb + C];
-                    for (o, &x) in tj.iter_mut().zip(wk) {
+                    for (o, &x) in tj.iter_mut().zip(&w[k]) {
                         *o += x * inv[k][j];
                     }
                 }
+            }
+            for (o, tj) in t_values[t_off..t_off + C * P].chunks_exact_mut(C).zip(&t) {
+                o.copy_from_slice(tj);
             }
             t_off += C * P;
         }
