@@ -382,12 +382,17 @@ impl Schur {
             let rp: [f64; P] = std::array::from_fn(|k| rhs[p.start + k]);
             let ts = self.t_values[p.t_base..].chunks_exact(C * P);
             for (&(a, _), t) in p.cameras.iter().zip(ts) {
-                let rc = &mut rhs[h.block_start[a]..h.block_start[a] + C];
-                for (r, o) in rc.iter_mut().enumerate() {
+                // T_a r_p on the stack first (reads only), then one subtraction: with the
+                // stores to `rhs` between the reads of `T` the products stayed scalar.
+                let acc: [f64; C] = std::array::from_fn(|r| {
                     let mut acc = t[r] * rp[0];
                     for k in 1..P {
                         acc += t[k * C + r] * rp[k];
                     }
+                    acc
+                });
+                let rc = &mut rhs[h.block_start[a]..h.block_start[a] + C];
+                for (o, acc) in rc.iter_mut().zip(acc) {
                     *o -= acc;
                 }
             }
