@@ -32,6 +32,9 @@ use crate::vertex::VertexSet;
 
 /// Edges per parallel task: large enough to amortize scheduling, small enough to balance.
 const CHUNK: usize = 256;
+/// Edges per batch of the parallel linearization: local systems computed while the previous
+/// batch's are added into `H` (1.3 MB of them for BA edges: they stay in cache).
+const BATCH: usize = 4 * CHUNK;
 
 /// Where the accumulation writes: the value array of `H` (upper triangle, CSC) and `b`.
 pub struct Accumulator<'a> {
@@ -747,24 +750,49 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
         let mut chi2 = 0.0;
         let mut chunk_chi2 = 0.0;
         if let Some(scratch) = scratch {
-            scratch.resize(edges.len(), Local::zeros());
-            scratch
-                .par_iter_mut()
-                .with_min_len(CHUNK / 4)
-                .enumerate()
-                .for_each(|(e, local)| compute(e, local));
-            for (e, local) in scratch.iter().enumerate() {
-                scatter::<Ed::Vertices, D>(
-                    local,
-                    &layout.b_offset[e * n..(e + 1) * n],
-                    &layout.pairs[e * np..(e + 1) * np],
-                    acc,
-                );
-                chunk_chi2 += local.chi2;
-                if (e + 1) % CHUNK == 0 {
-                    chi2 += chunk_chi2;
-                    chunk_chi2 = 0.0;
+            // Pipelined in batches: the next batch's local systems are computed (over the
+            // threads) while this batch's are added into `H` in edge order, so the sums are
+            // the sequential ones. (Computing all of them first wrote and read back 1.3 KB
+            // per BA edge, 121 MB on a 200-camera street: two threads linearized slower
+            // than one.)
+            let m = edges.len();
+            let batch = BATCH.min(m.max(1));
+            scratch.resize(2 * batch, Local::zeros());
+            let (mut current, mut next) = scratch.split_at_mut(batch);
+            let fill = |start: usize, buf: &mut [Local<D>]| {
+                let end = (start + batch).min(m);
+                buf[..end - start]
+                    .par_iter_mut()
+                    .with_min_len(CHUNK / 4)
+                    .enumerate()
+                    .for_each(|(i, local)| compute(start + i, local));
+            };
+            fill(0, current);
+            let mut start = 0;
+            while start < m {
+                let end = (start + batch).min(m);
+                let mut add = || {
+                    for (e, local) in (start..end).zip(current.iter()) {
+                        scatter::<Ed::Vertices, D>(
+                            local,
+                            &layout.b_offset[e * n..(e + 1) * n],
+                            &layout.pairs[e * np..(e + 1) * np],
+                            acc,
+                        );
+                        chunk_chi2 += local.chi2;
+                        if (e + 1) % CHUNK == 0 {
+                            chi2 += chunk_chi2;
+                            chunk_chi2 = 0.0;
+                        }
+                    }
+                };
+                if end < m {
+                    rayon::join(|| fill(end, next), add);
+                } else {
+                    add();
                 }
+                std::mem::swap(&mut current, &mut next);
+                start = end;
             }
         } else {
             let mut local = Local::zeros();

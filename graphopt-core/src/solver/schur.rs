@@ -800,7 +800,9 @@ fn invert_points<const C: usize, const P: usize>(
             // W_a's columns copied to the stack and T_a built there: nothing aliases, and
             // the products are whole vectors.
             let w: [[f64; C]; P] = std::array::from_fn(|k| {
-                values[cols[k] + wb..cols[k] + wb + C].try_into().expect("C rows")
+                values[cols[k] + wb..cols[k] + wb + C]
+                    .try_into()
+                    .expect("C rows")
             });
             let mut t = [[0.0; C]; P];
             for (j, tj) in t.iter_mut().enumerate() {
