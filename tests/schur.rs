@@ -207,8 +207,13 @@ fn schur_with_mixed_block_sizes_equals_full_cholesky() {
     let mut g = landmark_world(15, 25, 6, true);
     let first = g.vertex_ids_of::<VertexPointXY>()[0];
     g.set_marginalized(first, false);
-    let full = solve_with(&mut g, Box::new(SparseCholesky::default()), 1e-3);
-    let schur = solve_with(&mut g, Box::new(Schur::default()), 1e-3);
+    // Both in double precision (see `schur_step_equals_full_cholesky_step`): a mixed-precision
+    // factor refines only to a 1e-6 relative residual, whichever order its fill picks.
+    let mut reference = SparseCholesky::default();
+    reference.precision = Precision::Double;
+    let full = solve_with(&mut g, Box::new(reference), 1e-3);
+    let schur = Schur::with_precision(SchurInner::Cholesky, Precision::Double);
+    let schur = solve_with(&mut g, Box::new(schur), 1e-3);
     let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (a, b) in full.iter().zip(&schur) {
         assert!((a - b).abs() <= 1e-9 * scale, "{a} vs {b}");
@@ -365,4 +370,30 @@ fn schur_switches_to_conjugate_gradients_above_the_factor_limit() {
     // The default limit keeps the direct solver.
     let sys = System::new(&g, Box::new(Schur::default())).unwrap();
     assert!(!sys.solver().details().contains("iterative"));
+}
+
+/// The marginalized blocks (landmarks) are laid out by the first kept block (pose) that sees
+/// them, whatever their insertion order: the order in which the Schur complement visits them.
+#[test]
+fn marginalized_blocks_follow_their_first_kept_neighbour() {
+    let g = landmark_world(15, 25, 9, true);
+    let structure = graphopt::core::Structure::build(&g).unwrap();
+    let p = &structure.pattern;
+    let nk = p.num_kept_blocks;
+    let first: Vec<usize> = (nk..p.num_blocks())
+        .map(|j| p.block_row_idx[p.block_col_ptr[j]])
+        .collect();
+    assert!(
+        first.iter().all(|&i| i < nk),
+        "every landmark is seen by a pose"
+    );
+    assert!(first.windows(2).all(|w| w[0] <= w[1]), "{first:?}");
+    // The landmarks were added at random places along the trajectory: the order is not theirs.
+    let mut by_insertion: Vec<(u32, usize)> = g
+        .vertex_ids_of::<VertexPointXY>()
+        .iter()
+        .map(|v| (structure.block_of[v.index()], v.index()))
+        .collect();
+    by_insertion.sort_by_key(|&(_, v)| v);
+    assert!(by_insertion.windows(2).any(|w| w[0].0 > w[1].0));
 }

@@ -215,6 +215,56 @@ fn block_adjacency(
     adj
 }
 
+/// Renumbers the marginalized blocks (the trailing ones, from `nk`) by their first kept
+/// neighbour (a point by the first camera that sees it), stably, those with none last.
+///
+/// The Schur complement visits the points in that order, so that consecutive points add into
+/// the same blocks of `S` while those are in cache; with `H`'s point columns (and the
+/// complement's `T = W V⁻¹`) laid out in the same order it also reads them front to back,
+/// where a file's point order (a simulated street's is by point, random along the street)
+/// made every point a jump in memory.
+fn order_marginalized(
+    graph: &Graph,
+    block_of: &mut [u32],
+    vertex_of_block: &mut [u32],
+    block_dim: &mut [usize],
+    nk: usize,
+) {
+    let nb = block_dim.len();
+    if nk >= nb {
+        return;
+    }
+    let mut first = vec![u32::MAX; nb];
+    for fam in &graph.families {
+        for e in 0..fam.len() {
+            let vs = fam.edge_vertices(e);
+            for &(ga, _) in vs {
+                for &(gb, _) in vs {
+                    let (ba, bb) = (block_of[ga as usize], block_of[gb as usize]);
+                    if ba != NOT_IN_SYSTEM && (ba as usize) >= nk && (bb as usize) < nk {
+                        first[ba as usize] = first[ba as usize].min(bb);
+                    }
+                }
+            }
+        }
+    }
+    let mut marginalized: Vec<usize> = (nk..nb).collect();
+    marginalized.sort_by_key(|&b| first[b]);
+    let mut new_of_old: Vec<u32> = (0..nb as u32).collect();
+    for (pos, &old) in marginalized.iter().enumerate() {
+        new_of_old[old] = (nk + pos) as u32;
+    }
+    let (old_vertex, old_dim) = (vertex_of_block.to_vec(), block_dim.to_vec());
+    for old in nk..nb {
+        let new = new_of_old[old] as usize;
+        vertex_of_block[new] = old_vertex[old];
+        block_dim[new] = old_dim[old];
+    }
+    for b in block_of.iter_mut().filter(|b| **b != NOT_IN_SYSTEM) {
+        *b = new_of_old[*b as usize];
+    }
+}
+
 /// The structure of the normal equations for one topology of a graph.
 #[derive(Clone, Debug, Default)]
 pub struct Structure {
@@ -282,6 +332,13 @@ impl Structure {
         for b in block_of.iter_mut().filter(|b| **b != NOT_IN_SYSTEM) {
             *b = new_of_old[*b as usize];
         }
+        order_marginalized(
+            graph,
+            &mut block_of,
+            &mut vertex_of_block,
+            &mut block_dim,
+            num_kept_blocks,
+        );
         let adj = block_adjacency(graph, &block_of, nb, |_, _| true);
         let mut pattern = BlockPattern::from_block_adjacency(block_dim, adj)?;
         pattern.num_kept_blocks = num_kept_blocks;
