@@ -328,11 +328,12 @@ fn add_run(dst: &mut [f64], src: &[f64], len: usize) {
     }
 }
 
-/// Adds a block of `cols.len()` columns of `rows` entries each into `h`, column `c` at
-/// `cols[c] + base`, from `src` (column `c` at `c * stride`): one dispatch on `rows` per
-/// block, then fixed-length runs (see [`add_run`]).
+/// Adds a block of `cols.len()` columns into `h`, column `c` at `cols[c] + base`, from `src`
+/// (column `c` at `c * stride`): `rows` entries per column, or with `UPPER` (a diagonal block,
+/// `rows` columns) its upper triangle, `c + 1` entries in column `c`. One dispatch on `rows`
+/// per block, then fixed-length runs (see [`add_run`]); a diagonal block's columns unrolled.
 #[inline(always)]
-fn add_columns(
+fn add_block<const UPPER: bool>(
     h: &mut [f64],
     cols: &[usize],
     base: usize,
@@ -341,70 +342,46 @@ fn add_columns(
     rows: usize,
 ) {
     #[inline(always)]
-    fn fixed<const R: usize>(
+    fn fixed<const R: usize, const UPPER: bool>(
         h: &mut [f64],
         cols: &[usize],
         base: usize,
         src: &[f64],
         stride: usize,
     ) {
-        for (c, &col) in cols.iter().enumerate() {
+        let add = |h: &mut [f64], c: usize, col: usize| {
+            // Copied first, so nothing aliases and the adds are vectors (see `add_run`).
             let s: [f64; R] = src[c * stride..][..R].try_into().expect("R entries");
-            let d: &mut [f64; R] = (&mut h[col + base..][..R]).try_into().expect("R entries");
-            for (d, s) in d.iter_mut().zip(s) {
+            let len = if UPPER { c + 1 } else { R };
+            for (d, s) in h[col + base..][..len].iter_mut().zip(s) {
                 *d += s;
+            }
+        };
+        if UPPER {
+            let cols: &[usize; R] = cols.try_into().expect("R columns");
+            for (c, &col) in cols.iter().enumerate() {
+                add(h, c, col);
+            }
+        } else {
+            for (c, &col) in cols.iter().enumerate() {
+                add(h, c, col);
             }
         }
     }
     match rows {
-        1 => fixed::<1>(h, cols, base, src, stride),
-        2 => fixed::<2>(h, cols, base, src, stride),
-        3 => fixed::<3>(h, cols, base, src, stride),
-        4 => fixed::<4>(h, cols, base, src, stride),
-        5 => fixed::<5>(h, cols, base, src, stride),
-        6 => fixed::<6>(h, cols, base, src, stride),
-        7 => fixed::<7>(h, cols, base, src, stride),
-        8 => fixed::<8>(h, cols, base, src, stride),
-        9 => fixed::<9>(h, cols, base, src, stride),
+        1 => fixed::<1, UPPER>(h, cols, base, src, stride),
+        2 => fixed::<2, UPPER>(h, cols, base, src, stride),
+        3 => fixed::<3, UPPER>(h, cols, base, src, stride),
+        4 => fixed::<4, UPPER>(h, cols, base, src, stride),
+        5 => fixed::<5, UPPER>(h, cols, base, src, stride),
+        6 => fixed::<6, UPPER>(h, cols, base, src, stride),
+        7 => fixed::<7, UPPER>(h, cols, base, src, stride),
+        8 => fixed::<8, UPPER>(h, cols, base, src, stride),
+        9 => fixed::<9, UPPER>(h, cols, base, src, stride),
         _ => {
             for (c, &col) in cols.iter().enumerate() {
-                add_run(&mut h[col + base..], &src[c * stride..], rows);
-            }
-        }
-    }
-}
-
-/// Adds the upper triangle of a diagonal block of dimension `dim` (`cols.len()`) into `h`,
-/// as [`add_columns`] with `c + 1` entries in column `c`: one dispatch per block, the
-/// columns unrolled at their fixed lengths.
-#[inline(always)]
-fn add_upper(h: &mut [f64], cols: &[usize], base: usize, src: &[f64], stride: usize, dim: usize) {
-    #[inline(always)]
-    fn fixed<const R: usize>(
-        h: &mut [f64],
-        cols: &[usize],
-        base: usize,
-        src: &[f64],
-        stride: usize,
-    ) {
-        let cols: &[usize; R] = cols.try_into().expect("R columns");
-        for (c, &col) in cols.iter().enumerate() {
-            // Copied first, so nothing aliases and the adds are vectors (see `add_run`).
-            let s: [f64; R] = src[c * stride..][..R].try_into().expect("R entries");
-            for (d, s) in h[col + base..][..=c].iter_mut().zip(s) {
-                *d += s;
-            }
-        }
-    }
-    match dim {
-        1 => fixed::<1>(h, cols, base, src, stride),
-        2 => fixed::<2>(h, cols, base, src, stride),
-        3 => fixed::<3>(h, cols, base, src, stride),
-        6 => fixed::<6>(h, cols, base, src, stride),
-        9 => fixed::<9>(h, cols, base, src, stride),
-        _ => {
-            for (c, &col) in cols.iter().enumerate() {
-                add_run(&mut h[col + base..], &src[c * stride..], c + 1);
+                let len = if UPPER { c + 1 } else { rows };
+                add_run(&mut h[col + base..], &src[c * stride..], len);
             }
         }
     }
@@ -442,11 +419,11 @@ fn scatter<S: VertexSet, const D: usize>(
             let (ol, dl) = (S::offset(l), S::dim(l));
             if k == l {
                 let cols = &acc.col_ptr[col0..col0 + dk];
-                add_upper(acc.h, cols, base, &hs[ok * D + ok..], D, dk);
+                add_block::<true>(acc.h, cols, base, &hs[ok * D + ok..], D, dk);
             } else if !slot.transposed {
                 // Stored block is H_kl: rows of k, columns of l.
                 let cols = &acc.col_ptr[col0..col0 + dl];
-                add_columns(acc.h, cols, base, &hs[ol * D + ok..], D, dk);
+                add_block::<false>(acc.h, cols, base, &hs[ol * D + ok..], D, dk);
             } else {
                 // Stored block is H_lk = H_klᵀ: rows of l, columns of k (read from the upper
                 // triangle of the local system, which is all that is computed).
@@ -749,6 +726,20 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
         };
         let mut chi2 = 0.0;
         let mut chunk_chi2 = 0.0;
+        // Adds edge `e`'s local system into `H` and `b`, its cost into the chunk's.
+        let mut add_edge = |e: usize, local: &Local<D>| {
+            scatter::<Ed::Vertices, D>(
+                local,
+                &layout.b_offset[e * n..(e + 1) * n],
+                &layout.pairs[e * np..(e + 1) * np],
+                acc,
+            );
+            chunk_chi2 += local.chi2;
+            if (e + 1) % CHUNK == 0 {
+                chi2 += chunk_chi2;
+                chunk_chi2 = 0.0;
+            }
+        };
         if let Some(scratch) = scratch {
             // Pipelined in batches: the next batch's local systems are computed (over the
             // threads) while this batch's are added into `H` in edge order, so the sums are
@@ -773,17 +764,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
                 let end = (start + batch).min(m);
                 let mut add = || {
                     for (e, local) in (start..end).zip(current.iter()) {
-                        scatter::<Ed::Vertices, D>(
-                            local,
-                            &layout.b_offset[e * n..(e + 1) * n],
-                            &layout.pairs[e * np..(e + 1) * np],
-                            acc,
-                        );
-                        chunk_chi2 += local.chi2;
-                        if (e + 1) % CHUNK == 0 {
-                            chi2 += chunk_chi2;
-                            chunk_chi2 = 0.0;
-                        }
+                        add_edge(e, local);
                     }
                 };
                 if end < m {
@@ -798,17 +779,7 @@ impl<Ed: Edge<E, D>, const E: usize, const D: usize> Family<Ed, E, D> {
             let mut local = Local::zeros();
             for e in 0..edges.len() {
                 compute(e, &mut local);
-                scatter::<Ed::Vertices, D>(
-                    &local,
-                    &layout.b_offset[e * n..(e + 1) * n],
-                    &layout.pairs[e * np..(e + 1) * np],
-                    acc,
-                );
-                chunk_chi2 += local.chi2;
-                if (e + 1) % CHUNK == 0 {
-                    chi2 += chunk_chi2;
-                    chunk_chi2 = 0.0;
-                }
+                add_edge(e, &local);
             }
         }
         chi2 + chunk_chi2
