@@ -397,3 +397,47 @@ fn marginalized_blocks_follow_their_first_kept_neighbour() {
     by_insertion.sort_by_key(|&(_, v)| v);
     assert!(by_insertion.windows(2).any(|w| w[0].0 > w[1].0));
 }
+
+/// A structure built for the Schur complement has no scalar row indices, and everything that
+/// reads the pattern without them agrees with the full one: the column pointers, the entry
+/// count, and `H x` from the block level.
+#[test]
+fn structure_without_scalar_rows_agrees_with_the_full_one() {
+    use graphopt::core::Structure;
+    let g = landmark_world(15, 25, 4, true);
+    let (full, lean) = (
+        Structure::build(&g).unwrap(),
+        Structure::build_with(&g, false).unwrap(),
+    );
+    let (f, l) = (&full.pattern, &lean.pattern);
+    assert!(l.row_idx.is_empty() && !f.row_idx.is_empty());
+    assert_eq!(f.col_ptr, l.col_ptr);
+    assert_eq!(f.nnz(), l.nnz());
+    assert_eq!(f.nnz(), f.row_idx.len());
+    let values: Vec<f64> = (0..f.nnz()).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+    let x: Vec<f64> = (0..f.dim()).map(|i| (i as f64 * 0.7).sin()).collect();
+    let (mut yf, mut yl) = (vec![0.0; f.dim()], vec![0.0; f.dim()]);
+    f.sym_matvec(&values, &x, &mut yf);
+    l.sym_matvec(&values, &x, &mut yl);
+    // Against a dense product from the full pattern's row indices.
+    let n = f.dim();
+    let mut dense = vec![0.0; n * n];
+    for j in 0..n {
+        for p in f.col_ptr[j]..f.col_ptr[j + 1] {
+            let i = f.row_idx[p];
+            dense[i * n + j] = values[p];
+            dense[j * n + i] = values[p];
+        }
+    }
+    for i in 0..n {
+        let want: f64 = (0..n).map(|j| dense[i * n + j] * x[j]).sum();
+        assert!(
+            (yf[i] - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "{} vs {want}",
+            yf[i]
+        );
+        assert_eq!(yf[i], yl[i]);
+    }
+    // The Schur solver asks for the lean one.
+    assert!(!Schur::default().reads_scalar_rows());
+}

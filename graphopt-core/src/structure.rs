@@ -51,7 +51,9 @@ pub struct BlockPattern {
     pub block_row_idx: Vec<usize>,
     /// Scalar upper pattern, compressed by column.
     pub col_ptr: Vec<usize>,
-    /// Scalar row indices, sorted within each column; the last one is the diagonal.
+    /// Scalar row indices, sorted within each column; the last one is the diagonal. Empty in a
+    /// pattern built for a solver that does not read them
+    /// ([`LinearSolver::reads_scalar_rows`](crate::LinearSolver::reads_scalar_rows)).
     pub row_idx: Vec<usize>,
     /// Number of leading blocks that are not marginalized (cameras/poses); the rest are
     /// eliminated by a Schur complement when the solver asks for it.
@@ -71,12 +73,25 @@ impl BlockPattern {
         adj: Vec<Vec<usize>>,
     ) -> Result<Self, OptimizeError> {
         let mut p = Self::blocks_only(block_dim, adj);
-        p.expand_scalars()?;
+        p.expand_scalars(true)?;
         Ok(p)
     }
 
-    /// Fills the scalar arrays from the block level.
-    fn expand_scalars(&mut self) -> Result<(), OptimizeError> {
+    /// As [`from_block_adjacency`](Self::from_block_adjacency) with `row_idx` left empty: for
+    /// a solver that reads only the block level and the column pointers (the Schur complement,
+    /// whose inner solver gets a full pattern of its own). The scalar row indices are one
+    /// `usize` per entry of `H`, 1.2 GB on a bundle adjustment of 4.85 M observations.
+    pub fn from_block_adjacency_without_rows(
+        block_dim: Vec<usize>,
+        adj: Vec<Vec<usize>>,
+    ) -> Result<Self, OptimizeError> {
+        let mut p = Self::blocks_only(block_dim, adj);
+        p.expand_scalars(false)?;
+        Ok(p)
+    }
+
+    /// Fills the scalar arrays from the block level (`row_idx` only with `rows`).
+    fn expand_scalars(&mut self, rows: bool) -> Result<(), OptimizeError> {
         let nb = self.num_blocks();
         let (block_dim, block_start) = (&self.block_dim, &self.block_start);
         let (block_col_ptr, block_row_idx) = (&self.block_col_ptr, &self.block_row_idx);
@@ -97,18 +112,25 @@ impl BlockPattern {
             return Err(OptimizeError::TooLarge);
         }
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::with_capacity(nnz);
+        let mut row_idx = Vec::with_capacity(if rows { nnz } else { 0 });
         col_ptr.push(0);
         for j in 0..nb {
-            let rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
+            let block_rows = &block_row_idx[block_col_ptr[j]..block_col_ptr[j + 1]];
+            let above: usize = block_rows[..block_rows.len() - 1]
+                .iter()
+                .map(|&i| block_dim[i])
+                .sum();
             for c in 0..block_dim[j] {
-                for &i in &rows[..rows.len() - 1] {
-                    row_idx.extend(block_start[i]..block_start[i] + block_dim[i]);
+                if rows {
+                    for &i in &block_rows[..block_rows.len() - 1] {
+                        row_idx.extend(block_start[i]..block_start[i] + block_dim[i]);
+                    }
+                    row_idx.extend(block_start[j]..=block_start[j] + c);
                 }
-                row_idx.extend(block_start[j]..=block_start[j] + c);
-                col_ptr.push(row_idx.len());
+                col_ptr.push(col_ptr.last().unwrap() + above + c + 1);
             }
         }
+        debug_assert!(!rows || row_idx.len() == *col_ptr.last().unwrap());
         self.col_ptr = col_ptr;
         self.row_idx = row_idx;
         Ok(())
@@ -156,7 +178,7 @@ impl BlockPattern {
     }
     /// Number of stored (upper-triangle) scalar entries.
     pub fn nnz(&self) -> usize {
-        self.row_idx.len()
+        self.col_ptr.last().copied().unwrap_or(0)
     }
     /// Index in the value array of the diagonal entry of scalar column `j`.
     pub fn diag_index(&self, j: usize) -> usize {
@@ -169,21 +191,31 @@ impl BlockPattern {
         Some(rows[..pos].iter().map(|&r| self.block_dim[r]).sum())
     }
     /// `y = H x` for the symmetric matrix whose upper triangle has the given values.
+    /// The rows come from the block level (`row_idx` is not read: it may be empty).
     pub fn sym_matvec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..self.dim() {
-            let (s, e) = (self.col_ptr[j], self.col_ptr[j + 1]);
-            let xj = x[j];
-            let mut acc = 0.0;
-            for p in s..e {
-                let i = self.row_idx[p];
-                let v = values[p];
-                y[i] += v * xj;
-                if i != j {
-                    acc += v * x[i];
+        for jb in 0..self.num_blocks() {
+            let block_rows =
+                &self.block_row_idx[self.block_col_ptr[jb]..self.block_col_ptr[jb + 1]];
+            for j in self.block_start[jb]..self.block_start[jb + 1] {
+                let xj = x[j];
+                let mut acc = 0.0;
+                let rows = block_rows.iter().flat_map(|&ib| {
+                    let end = if ib == jb {
+                        j + 1
+                    } else {
+                        self.block_start[ib + 1]
+                    };
+                    self.block_start[ib]..end
+                });
+                for (i, &v) in rows.zip(&values[self.col_ptr[j]..self.col_ptr[j + 1]]) {
+                    y[i] += v * xj;
+                    if i != j {
+                        acc += v * x[i];
+                    }
                 }
+                y[j] += acc;
             }
-            y[j] += acc;
         }
     }
 }
@@ -285,6 +317,12 @@ impl Structure {
     /// Free, non-marginalized vertices come first (in insertion order), then marginalized
     /// ones, so that a Schur complement can eliminate a trailing block-diagonal part.
     pub fn build(graph: &Graph) -> Result<Self, OptimizeError> {
+        Self::build_with(graph, true)
+    }
+
+    /// [`build`](Self::build), with the pattern's scalar row indices only when `scalar_rows`
+    /// (see [`BlockPattern::from_block_adjacency_without_rows`]).
+    pub fn build_with(graph: &Graph, scalar_rows: bool) -> Result<Self, OptimizeError> {
         let nv = graph.num_vertices();
         let mut block_of = vec![NOT_IN_SYSTEM; nv];
         let mut vertex_of_block = Vec::new();
@@ -340,7 +378,11 @@ impl Structure {
             num_kept_blocks,
         );
         let adj = block_adjacency(graph, &block_of, nb, |_, _| true);
-        let mut pattern = BlockPattern::from_block_adjacency(block_dim, adj)?;
+        let mut pattern = if scalar_rows {
+            BlockPattern::from_block_adjacency(block_dim, adj)?
+        } else {
+            BlockPattern::from_block_adjacency_without_rows(block_dim, adj)?
+        };
         pattern.num_kept_blocks = num_kept_blocks;
         pattern.ordered = true;
         pattern.orderings_tried = best.tried;

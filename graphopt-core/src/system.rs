@@ -54,7 +54,7 @@ impl System {
     /// Builds the structure of `H` for `graph` and analyzes its pattern with `solver`.
     pub fn new(graph: &Graph, mut solver: Box<dyn LinearSolver>) -> Result<Self, OptimizeError> {
         let t = Instant::now();
-        let structure = Structure::build(graph)?;
+        let structure = Structure::build_with(graph, solver.reads_scalar_rows())?;
         solver
             .analyze(&structure.pattern)
             .map_err(OptimizeError::Solver)?;

@@ -59,6 +59,13 @@ pub trait LinearSolver: Send {
     fn block_symbolic(&self) -> Option<std::sync::Arc<BlockSymbolic>> {
         None
     }
+    /// Whether [`analyze`](Self::analyze) and [`factor`](Self::factor) read the pattern's
+    /// scalar row indices ([`BlockPattern::row_idx`]); a solver that reads only its block level
+    /// and column pointers returns `false`, and the system then builds no row indices (one
+    /// `usize` per entry of `H`). `true` by default.
+    fn reads_scalar_rows(&self) -> bool {
+        true
+    }
 }
 
 /// The built-in solvers, by name (what the CLI's `--solver` takes).

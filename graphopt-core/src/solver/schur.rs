@@ -501,6 +501,11 @@ impl Schur {
 }
 
 impl LinearSolver for Schur {
+    /// `H`'s blocks and column pointers only: the reduced system it builds for its inner
+    /// solver has row indices of its own.
+    fn reads_scalar_rows(&self) -> bool {
+        false
+    }
     fn name(&self) -> &str {
         "schur"
     }
