@@ -75,9 +75,10 @@ pub struct Schur {
     /// (`pair_base` is then left empty).
     pair_block: Vec<u32>,
     /// The points in the order the products visit them: by their first camera (stable), so
-    /// that consecutive points add into the same blocks of `S` while those are in cache (a
-    /// file's point order is arbitrary, and on a 1,000-camera street `s_blocks` is 10 MB):
-    /// 2.0 s to 1.6 s per forming there. (Summing each block over its products instead, `S`
+    /// that consecutive points add into the same blocks of `S` while those are in cache (on a
+    /// 1,000-camera street `s_blocks` is 10 MB): 2.0 s to 1.6 s per forming there. `H` built
+    /// by [`Structure`](crate::Structure) already lays its points out in this order, so that
+    /// its point columns and `T` are also read front to back; the sort keeps any pattern right. (Summing each block over its products instead, `S`
     /// never leaving the stack, was 3x slower: the products then read `T` and `W` from all
     /// over memory.)
     product_order: Vec<u32>,
