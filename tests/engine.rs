@@ -367,3 +367,42 @@ fn landmark_dataset_converges_and_round_trips() {
     assert_eq!(back.graph.num_edges(), g.graph.num_edges());
     assert_eq!(back.graph.chi2(), g.graph.chi2());
 }
+
+/// Levenberg-Marquardt's undamped first trial is skipped where nothing anchors the graph (a
+/// free gauge: `H` is singular and that trial could only fail), and tried where something does:
+/// the same world, unanchored, takes one trial in its first iteration, not a failed undamped
+/// one and then a damped one, and ends at the same chi2.
+#[test]
+fn lm_skips_the_undamped_trial_of_an_unanchored_graph() {
+    let run = |anchored: bool| {
+        let mut w = world(200, 5);
+        let g = &mut w.graph.graph;
+        for v in 0..g.num_vertices() {
+            g.set_fixed(g.any_vertex(v).unwrap(), false);
+        }
+        if anchored {
+            g.set_fixed(g.any_vertex(0).unwrap(), true);
+        }
+        Optimizer::new(Options {
+            gauge: graphopt::core::Gauge::Free,
+            max_iterations: 30,
+            ..Options::default()
+        })
+        .optimize(g)
+        .unwrap()
+    };
+    let free = run(false);
+    assert_eq!(
+        free.per_iteration[0].trials, 1,
+        "{:?}",
+        free.per_iteration[0]
+    );
+    let anchored = run(true);
+    assert_eq!(anchored.per_iteration[0].trials, 1);
+    assert!(
+        (free.final_chi2 - anchored.final_chi2).abs() <= 1e-6 * anchored.final_chi2,
+        "{} vs {}",
+        free.final_chi2,
+        anchored.final_chi2
+    );
+}
