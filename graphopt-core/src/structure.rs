@@ -72,21 +72,21 @@ impl BlockPattern {
         block_dim: Vec<usize>,
         adj: Vec<Vec<usize>>,
     ) -> Result<Self, OptimizeError> {
-        let mut p = Self::blocks_only(block_dim, adj);
-        p.expand_scalars(true)?;
-        Ok(p)
+        Self::from_block_adjacency_with(block_dim, adj, true)
     }
 
-    /// As [`from_block_adjacency`](Self::from_block_adjacency) with `row_idx` left empty: for
-    /// a solver that reads only the block level and the column pointers (the Schur complement,
-    /// whose inner solver gets a full pattern of its own). The scalar row indices are one
-    /// `usize` per entry of `H`, 1.2 GB on a bundle adjustment of 4.85 M observations.
-    pub fn from_block_adjacency_without_rows(
+    /// As [`from_block_adjacency`](Self::from_block_adjacency), with `row_idx` left empty
+    /// unless `scalar_rows`: for a solver that reads only the block level and the column
+    /// pointers (the Schur complement, whose inner solver gets a full pattern of its own). The
+    /// scalar row indices are one `usize` per entry of `H`, 1.1 GB on a bundle adjustment of
+    /// 4.85 M observations.
+    pub fn from_block_adjacency_with(
         block_dim: Vec<usize>,
         adj: Vec<Vec<usize>>,
+        scalar_rows: bool,
     ) -> Result<Self, OptimizeError> {
         let mut p = Self::blocks_only(block_dim, adj);
-        p.expand_scalars(false)?;
+        p.expand_scalars(scalar_rows)?;
         Ok(p)
     }
 
@@ -321,7 +321,7 @@ impl Structure {
     }
 
     /// [`build`](Self::build), with the pattern's scalar row indices only when `scalar_rows`
-    /// (see [`BlockPattern::from_block_adjacency_without_rows`]).
+    /// (see [`BlockPattern::from_block_adjacency_with`]).
     pub fn build_with(graph: &Graph, scalar_rows: bool) -> Result<Self, OptimizeError> {
         let nv = graph.num_vertices();
         let mut block_of = vec![NOT_IN_SYSTEM; nv];
@@ -378,11 +378,7 @@ impl Structure {
             num_kept_blocks,
         );
         let adj = block_adjacency(graph, &block_of, nb, |_, _| true);
-        let mut pattern = if scalar_rows {
-            BlockPattern::from_block_adjacency(block_dim, adj)?
-        } else {
-            BlockPattern::from_block_adjacency_without_rows(block_dim, adj)?
-        };
+        let mut pattern = BlockPattern::from_block_adjacency_with(block_dim, adj, scalar_rows)?;
         pattern.num_kept_blocks = num_kept_blocks;
         pattern.ordered = true;
         pattern.orderings_tried = best.tried;
