@@ -232,6 +232,13 @@ fn local_system<const E: usize, const D: usize>(
     jac: &SMatrix<f64, E, D>,
     info: &SMatrix<f64, E, E>,
 ) {
+    // Unit information (BAL's reprojections, in pixels): `Ω J` is `J` itself, exactly.
+    if *info == SMatrix::<f64, E, E>::identity() {
+        upper_tr_mul(&mut out.h, jac, jac);
+        out.b = jac.tr_mul(e);
+        out.chi2 = e.dot(e);
+        return;
+    }
     let oj = info * jac;
     let oe = info * e;
     upper_tr_mul(&mut out.h, jac, &oj);
