@@ -78,9 +78,9 @@ pub struct Schur {
     /// that consecutive points add into the same blocks of `S` while those are in cache (on a
     /// 1,000-camera street `s_blocks` is 10 MB): 2.0 s to 1.6 s per forming there. `H` built
     /// by [`Structure`](crate::Structure) already lays its points out in this order, so that
-    /// its point columns and `T` are also read front to back; the sort keeps any pattern right. (Summing each block over its products instead, `S`
-    /// never leaving the stack, was 3x slower: the products then read `T` and `W` from all
-    /// over memory.)
+    /// its point columns and `T` are also read front to back; the sort keeps any pattern
+    /// right. (Summing each block over its products instead, `S` never leaving the stack, was
+    /// 3x slower: the products then read `T` and `W` from all over memory.)
     product_order: Vec<u32>,
     /// The products `Σ_p T_a W_bᵀ` of each block of `S`'s upper pattern, each block a
     /// contiguous column-major `C × C` array (diagonal blocks whole), in `block_row_idx`
