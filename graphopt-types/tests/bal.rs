@@ -458,6 +458,51 @@ fn simulated_world_is_consistent_and_optimizable() {
     assert!(summary.final_chi2 < chi2_truth);
 }
 
+/// The initial estimate's error is the same everywhere along a street: the far end of a long
+/// street starts a few pixels off, as the near end (and as the BAL files, Ladybug-49 about 7
+/// pixels RMS), not by the rotation noise times the camera's distance from the world's origin.
+#[test]
+fn a_long_streets_initial_error_does_not_grow_along_it() {
+    use graphopt_types::sim::ba::BaLayout;
+    let config = BaConfig {
+        layout: BaLayout::Street,
+        num_cameras: 1000,
+        num_points: 20_000,
+        ..Default::default()
+    };
+    let w = simulate(&config, 7);
+    let p = &w.problem;
+    let truth = w.ground_truth();
+    // Mean chi2 per observation of the initial estimate, over the first and the last tenth
+    // of the street (by camera), and what the truth scores there.
+    let (mut near, mut far, mut n_near, mut n_far) = (0.0, 0.0, 0usize, 0usize);
+    for o in p.observations().unwrap() {
+        let r = p.camera(o.camera).project(&p.point(o.point)) - o.uv;
+        if o.camera < 100 {
+            near += r.norm_squared();
+            n_near += 1;
+        } else if o.camera >= 900 {
+            far += r.norm_squared();
+            n_far += 1;
+        }
+    }
+    let (near, far) = (near / n_near as f64, far / n_far as f64);
+    let floor = truth.chi2() / p.num_observations() as f64;
+    eprintln!("initial chi2 per observation: near {near:.1}, far {far:.1}; truth {floor:.2}");
+    assert!(
+        n_near > 1000 && n_far > 1000,
+        "{n_near} / {n_far} observations"
+    );
+    // Rotation 0.01 rad at f = 500 is 5 px per axis, centre and point 0.05 at 8-24 m about 3:
+    // about 100 per observation. Rotating about the origin instead puts the far tenth (900 m
+    // away) tens of pixels off per 0.01 rad per 100 m.
+    assert!(near > 10.0 * floor && near < 400.0, "near end {near}");
+    assert!(
+        far < 400.0 && far < 3.0 * near,
+        "far end {far} against near end {near}"
+    );
+}
+
 type Values = (Vec<(usize, usize, f64, f64)>, Vec<[f64; 9]>, Vec<[f64; 3]>);
 
 /// The values a BAL text holds, read the plain way (ASCII-whitespace tokens, `str::parse`): the

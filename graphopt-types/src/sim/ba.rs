@@ -9,8 +9,10 @@
 //!   image (`|u|, |v| ≤ image_half_size`) and a coin with probability `visibility` says so;
 //!   points seen by fewer than two cameras are dropped (the rest are renumbered);
 //! - each observation is the true projection plus `N(0, pixel_noise²)` per axis;
-//! - the initial estimate perturbs every camera (`R ← Exp(N(0, σᵣ²)³) R`, `t ← t + N(0, σₜ²)³`,
-//!   `f ← f (1 + N(0, σ_f²))`) and every point (`X ← X + N(0, σₓ²)³`).
+//! - the initial estimate perturbs every camera about its centre `c` (`R ← Exp(N(0, σᵣ²)³) R`,
+//!   `c ← c + N(0, σₜ²)³`, `t = −R c`, `f ← f (1 + N(0, σ_f²))`) and every point
+//!   (`X ← X + N(0, σₓ²)³`): the initial reprojection errors are a few pixels wherever the
+//!   camera is, as in the BAL files (Ladybug-49 starts at about 7 pixels RMS).
 //!
 //! With [`BaLayout::Street`] the scene is a street instead, as the BAL city problems (Venice,
 //! Final) are: cameras every `street_spacing` along the x axis (swaying a little sideways), each
@@ -90,7 +92,7 @@ pub struct BaConfig {
     pub pixel_noise: f64,
     /// Standard deviation of the initial camera rotation error (radians, per axis).
     pub rotation_noise: f64,
-    /// Standard deviation of the initial camera translation error (per axis).
+    /// Standard deviation of the initial error of each camera's centre (per axis).
     pub translation_noise: f64,
     /// Standard deviation of the initial relative focal-length error.
     pub focal_noise: f64,
@@ -325,11 +327,17 @@ fn assemble(config: &BaConfig, (cameras, points, obs): Scene, rng: &mut StdRng) 
     let pts = normal(config.point_noise);
     let mut problem = BalProblem::new();
     for c in &cameras {
-        let q = so3_exp(&noise3(rng, &rot)) * so3_exp(&c.rotation_vector());
+        // The pose's error in the camera's own frame: turned about its centre, the centre
+        // moved. (Turning `R` with `t = −R c` kept would swing the centre about the world's
+        // origin, by `σᵣ |c|`: metres of error for a camera a kilometre down a street.)
+        let r0 = so3_exp(&c.rotation_vector());
+        let center = -(r0.inverse() * c.translation());
+        let q = so3_exp(&noise3(rng, &rot)) * r0;
+        let center = center + noise3(rng, &tra);
         let (k1, k2) = c.distortion();
         problem.add_camera(VertexBalCamera::new(
             so3_log(&q),
-            c.translation() + noise3(rng, &tra),
+            -(q * center),
             c.focal_length() * (1.0 + foc.sample(rng)),
             k1,
             k2,
