@@ -494,8 +494,8 @@ fn a_long_streets_initial_error_does_not_grow_along_it() {
         "{n_near} / {n_far} observations"
     );
     // Rotation 0.01 rad at f = 500 is 5 px per axis, centre and point 0.05 at 8-24 m about 3:
-    // about 100 per observation. Rotating about the origin instead puts the far tenth (900 m
-    // away) tens of pixels off per 0.01 rad per 100 m.
+    // about 100 per observation. Turning the cameras about the world's origin instead moved
+    // the far tenth's centres (900 m out) by about 9 m: 235,025 per observation there.
     assert!(near > 10.0 * floor && near < 400.0, "near end {near}");
     assert!(
         far < 400.0 && far < 3.0 * near,
