@@ -33,8 +33,10 @@ use crate::vertex::VertexSet;
 /// Edges per parallel task: large enough to amortize scheduling, small enough to balance.
 const CHUNK: usize = 256;
 /// Edges per batch of the parallel linearization: local systems computed while the previous
-/// batch's are added into `H` (1.3 MB of them for BA edges: they stay in cache).
-const BATCH: usize = 4 * CHUNK;
+/// batch's are added into `H`. The adding thread reads what another core computed: for BA
+/// edges a batch of 256 is 330 KB, within that core's L2 (512 KB here); batches of 1,024
+/// (1.3 MB) made a two-thread BA linearization 1.2× slower (1,000-camera street, 5 pairs).
+const BATCH: usize = CHUNK;
 
 /// Where the accumulation writes: the value array of `H` (upper triangle, CSC) and `b`.
 pub struct Accumulator<'a> {
