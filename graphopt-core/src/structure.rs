@@ -286,11 +286,21 @@ fn order_marginalized(
     for (pos, &old) in marginalized.iter().enumerate() {
         new_of_old[old] = (nk + pos) as u32;
     }
+    renumber(&new_of_old, block_of, vertex_of_block, block_dim);
+}
+
+/// Moves every block `old` to `new_of_old[old]` (a permutation): its vertex, its dimension,
+/// and the block index of its vertex.
+fn renumber(
+    new_of_old: &[u32],
+    block_of: &mut [u32],
+    vertex_of_block: &mut [u32],
+    block_dim: &mut [usize],
+) {
     let (old_vertex, old_dim) = (vertex_of_block.to_vec(), block_dim.to_vec());
-    for old in nk..nb {
-        let new = new_of_old[old] as usize;
-        vertex_of_block[new] = old_vertex[old];
-        block_dim[new] = old_dim[old];
+    for (old, &new) in new_of_old.iter().enumerate() {
+        vertex_of_block[new as usize] = old_vertex[old];
+        block_dim[new as usize] = old_dim[old];
     }
     for b in block_of.iter_mut().filter(|b| **b != NOT_IN_SYSTEM) {
         *b = new_of_old[*b as usize];
@@ -360,16 +370,12 @@ impl Structure {
         for (new, &old) in order.iter().enumerate() {
             new_of_old[old] = new as u32;
         }
-        let old_vertex_of_block = vertex_of_block.clone();
-        let old_block_dim = block_dim.clone();
-        for old in 0..nb {
-            let new = new_of_old[old] as usize;
-            vertex_of_block[new] = old_vertex_of_block[old];
-            block_dim[new] = old_block_dim[old];
-        }
-        for b in block_of.iter_mut().filter(|b| **b != NOT_IN_SYSTEM) {
-            *b = new_of_old[*b as usize];
-        }
+        renumber(
+            &new_of_old,
+            &mut block_of,
+            &mut vertex_of_block,
+            &mut block_dim,
+        );
         order_marginalized(
             graph,
             &mut block_of,
